@@ -1,0 +1,311 @@
+//! Dormand-Prince 5(4) explicit Runge-Kutta (Dormand & Prince 1980; Hairer, Norsett & Wanner,
+//! "Solving ODEs I", §II.5) with FSAL, local extrapolation and PI-free step-size control.
+//!
+//! The caller splits time at input discontinuities; inside one call the right-hand side must be
+//! smooth except for what `OdeSystem::project` handles (the hard stops).
+
+use thiserror::Error;
+
+/// A first-order system `dy/dt = f(y)` with an optional projection after each accepted step.
+pub trait OdeSystem {
+    fn rhs(&mut self, y: &[f64], dy: &mut [f64]);
+    /// Maps the state back onto its admissible set; returns true when it changed `y`.
+    fn project(&mut self, _y: &mut [f64]) -> bool {
+        false
+    }
+}
+
+/// Step-size control settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tolerance {
+    pub rtol: f64,
+    pub atol: f64,
+    /// s
+    pub max_step: f64,
+}
+
+/// Work done by one integration.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct IntegrationStats {
+    pub accepted: u64,
+    pub rejected: u64,
+    pub evaluations: u64,
+}
+
+impl std::ops::AddAssign for IntegrationStats {
+    fn add_assign(&mut self, o: Self) {
+        self.accepted += o.accepted;
+        self.rejected += o.rejected;
+        self.evaluations += o.evaluations;
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Error)]
+pub enum IntegrationError {
+    #[error("the state became non-finite at t = {t}")]
+    NonFinite { t: f64 },
+    #[error("step size underflow at t = {t} (h = {h:e})")]
+    StepUnderflow { t: f64, h: f64 },
+}
+
+// Butcher tableau of DOPRI5.
+const C2: f64 = 1.0 / 5.0;
+const C3: f64 = 3.0 / 10.0;
+const C4: f64 = 4.0 / 5.0;
+const C5: f64 = 8.0 / 9.0;
+const A21: f64 = 1.0 / 5.0;
+const A31: f64 = 3.0 / 40.0;
+const A32: f64 = 9.0 / 40.0;
+const A41: f64 = 44.0 / 45.0;
+const A42: f64 = -56.0 / 15.0;
+const A43: f64 = 32.0 / 9.0;
+const A51: f64 = 19372.0 / 6561.0;
+const A52: f64 = -25360.0 / 2187.0;
+const A53: f64 = 64448.0 / 6561.0;
+const A54: f64 = -212.0 / 729.0;
+const A61: f64 = 9017.0 / 3168.0;
+const A62: f64 = -355.0 / 33.0;
+const A63: f64 = 46732.0 / 5247.0;
+const A64: f64 = 49.0 / 176.0;
+const A65: f64 = -5103.0 / 18656.0;
+const B1: f64 = 35.0 / 384.0;
+const B3: f64 = 500.0 / 1113.0;
+const B4: f64 = 125.0 / 192.0;
+const B5: f64 = -2187.0 / 6784.0;
+const B6: f64 = 11.0 / 84.0;
+// error coefficients: b - b* of the embedded 4th-order solution
+const E1: f64 = 71.0 / 57600.0;
+const E3: f64 = -71.0 / 16695.0;
+const E4: f64 = 71.0 / 1920.0;
+const E5: f64 = -17253.0 / 339200.0;
+const E6: f64 = 22.0 / 525.0;
+const E7: f64 = -1.0 / 40.0;
+
+/// The stage nodes c_i, exposed for the order-condition test.
+pub const NODES: [f64; 7] = [0.0, C2, C3, C4, C5, 1.0, 1.0];
+/// The 5th-order weights b_i.
+pub const WEIGHTS: [f64; 7] = [B1, 0.0, B3, B4, B5, B6, 0.0];
+/// The embedded error weights b_i - b*_i.
+pub const ERROR_WEIGHTS: [f64; 7] = [E1, 0.0, E3, E4, E5, E6, E7];
+/// Rows of the stage matrix a_ij.
+pub const STAGES: [[f64; 6]; 7] = [
+    [0.0; 6],
+    [A21, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [A31, A32, 0.0, 0.0, 0.0, 0.0],
+    [A41, A42, A43, 0.0, 0.0, 0.0],
+    [A51, A52, A53, A54, 0.0, 0.0],
+    [A61, A62, A63, A64, A65, 0.0],
+    [B1, 0.0, B3, B4, B5, B6],
+];
+
+/// DOPRI5 with its stage buffers; keep one per system to avoid allocation.
+#[derive(Clone, Debug)]
+pub struct Dopri5 {
+    k: [Vec<f64>; 7],
+    stage: Vec<f64>,
+    y_new: Vec<f64>,
+    /// step size the controller proposes next, s (0 = not yet chosen)
+    pub next_step: f64,
+}
+
+impl Dopri5 {
+    pub fn new(dim: usize) -> Self {
+        Self {
+            k: std::array::from_fn(|_| vec![0.0; dim]),
+            stage: vec![0.0; dim],
+            y_new: vec![0.0; dim],
+            next_step: 0.0,
+        }
+    }
+
+    /// One DOPRI5 step of size `h` from `y` (with `k[0] = f(y)` already set) into `y_new`,
+    /// filling `k[6] = f(y_new)`. Returns the scaled RMS error estimate.
+    fn attempt<S: OdeSystem>(&mut self, sys: &mut S, y: &[f64], h: f64, tol: Option<&Tolerance>) -> f64 {
+        let dim = y.len();
+        for s in 1..7 {
+            let row = &STAGES[s];
+            for i in 0..dim {
+                let mut acc = 0.0;
+                for (j, a) in row.iter().enumerate().take(s) {
+                    acc += a * self.k[j][i];
+                }
+                self.stage[i] = y[i] + h * acc;
+            }
+            let (_, rest) = self.k.split_at_mut(s);
+            if s < 6 {
+                sys.rhs(&self.stage, &mut rest[0]);
+            } else {
+                self.y_new.copy_from_slice(&self.stage);
+                sys.rhs(&self.y_new, &mut rest[0]);
+            }
+        }
+        let Some(tol) = tol else { return 0.0 };
+        let mut sum = 0.0;
+        for i in 0..dim {
+            let e = h
+                * (E1 * self.k[0][i]
+                    + E3 * self.k[2][i]
+                    + E4 * self.k[3][i]
+                    + E5 * self.k[4][i]
+                    + E6 * self.k[5][i]
+                    + E7 * self.k[6][i]);
+            let scale = tol.atol + tol.rtol * y[i].abs().max(self.y_new[i].abs());
+            sum += (e / scale) * (e / scale);
+        }
+        (sum / dim as f64).sqrt()
+    }
+
+    /// Integrates `y` from `t0` to `t1` adaptively, landing exactly on `t1`.
+    pub fn integrate<S: OdeSystem>(
+        &mut self,
+        sys: &mut S,
+        y: &mut [f64],
+        t0: f64,
+        t1: f64,
+        tol: &Tolerance,
+    ) -> Result<IntegrationStats, IntegrationError> {
+        let mut stats = IntegrationStats::default();
+        let mut t = t0;
+        if t1 <= t0 {
+            return Ok(stats);
+        }
+        if !y.iter().all(|v| v.is_finite()) {
+            return Err(IntegrationError::NonFinite { t });
+        }
+        sys.rhs(y, &mut self.k[0]);
+        stats.evaluations += 1;
+        let mut h = if self.next_step > 0.0 { self.next_step } else { tol.max_step };
+        let mut rejected_last = false;
+        loop {
+            h = h.min(tol.max_step);
+            let remaining = t1 - t;
+            let last = h >= remaining * (1.0 - 1e-12);
+            if last {
+                h = remaining;
+            }
+            if h <= 1e-14 * t.abs().max(1.0) {
+                return Err(IntegrationError::StepUnderflow { t, h });
+            }
+            let err = self.attempt(sys, y, h, Some(tol));
+            stats.evaluations += 6;
+            if !err.is_finite() {
+                // Overflow in a step far too large: shrink hard; underflow ends it.
+                h *= 0.1;
+                stats.rejected += 1;
+                rejected_last = true;
+                continue;
+            }
+            if err <= 1.0 {
+                stats.accepted += 1;
+                y.copy_from_slice(&self.y_new);
+                t = if last { t1 } else { t + h };
+                let mut factor = if err == 0.0 { 5.0 } else { (0.9 * err.powf(-0.2)).clamp(0.2, 5.0) };
+                if rejected_last {
+                    factor = factor.min(1.0);
+                }
+                rejected_last = false;
+                let proposal = (h * factor).min(tol.max_step);
+                // Keep the unclipped proposal when the last step was clipped to t1.
+                if !last || proposal > self.next_step {
+                    self.next_step = proposal;
+                }
+                if last {
+                    return Ok(stats);
+                }
+                h = proposal;
+                if sys.project(y) {
+                    sys.rhs(y, &mut self.k[0]);
+                    stats.evaluations += 1;
+                } else {
+                    let (first, rest) = self.k.split_at_mut(1);
+                    first[0].copy_from_slice(&rest[5]); // FSAL
+                }
+            } else {
+                stats.rejected += 1;
+                rejected_last = true;
+                h *= (0.9 * err.powf(-0.2)).clamp(0.2, 1.0);
+            }
+        }
+    }
+
+    /// Integrates with `steps` equal steps and no error control (for convergence studies).
+    pub fn integrate_fixed<S: OdeSystem>(
+        &mut self,
+        sys: &mut S,
+        y: &mut [f64],
+        t0: f64,
+        t1: f64,
+        steps: usize,
+    ) -> IntegrationStats {
+        let h = (t1 - t0) / steps as f64;
+        for _ in 0..steps {
+            sys.rhs(y, &mut self.k[0]);
+            self.attempt(sys, y, h, None);
+            y.copy_from_slice(&self.y_new);
+            sys.project(y);
+        }
+        IntegrationStats { accepted: steps as u64, rejected: 0, evaluations: 7 * steps as u64 }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Order conditions of a 5th-order method (Butcher trees up to order 5, the ones with c).
+    #[test]
+    fn tableau_satisfies_order_conditions() {
+        let b = WEIGHTS;
+        let c = NODES;
+        for (q, expected) in [(0, 1.0), (1, 0.5), (2, 1.0 / 3.0), (3, 0.25), (4, 0.2)] {
+            let s: f64 = (0..7).map(|i| b[i] * c[i].powi(q)).sum();
+            assert!((s - expected).abs() < 1e-14, "sum b c^{q} = {s}");
+        }
+        // row sums equal the nodes
+        for i in 0..7 {
+            let s: f64 = STAGES[i].iter().sum();
+            assert!((s - c[i]).abs() < 1e-14, "row {i}");
+        }
+        // sum b_i a_ij c_j = 1/6, sum b_i c_i a_ij c_j = 1/8, sum b_i a_ij c_j^2 = 1/12
+        let bac: f64 = (0..7).map(|i| b[i] * (0..6).map(|j| STAGES[i][j] * c[j]).sum::<f64>()).sum();
+        assert!((bac - 1.0 / 6.0).abs() < 1e-14);
+        let bcac: f64 =
+            (0..7).map(|i| b[i] * c[i] * (0..6).map(|j| STAGES[i][j] * c[j]).sum::<f64>()).sum();
+        assert!((bcac - 1.0 / 8.0).abs() < 1e-14);
+        let bac2: f64 =
+            (0..7).map(|i| b[i] * (0..6).map(|j| STAGES[i][j] * c[j] * c[j]).sum::<f64>()).sum();
+        assert!((bac2 - 1.0 / 12.0).abs() < 1e-14);
+        // the embedded method is consistent: error weights sum to zero
+        let e: f64 = ERROR_WEIGHTS.iter().sum();
+        assert!(e.abs() < 1e-15);
+    }
+
+    struct Oscillator;
+    impl OdeSystem for Oscillator {
+        fn rhs(&mut self, y: &[f64], dy: &mut [f64]) {
+            dy[0] = y[1];
+            dy[1] = -y[0];
+        }
+    }
+
+    #[test]
+    fn adaptive_meets_tolerance_on_harmonic_oscillator() {
+        let mut y = [1.0, 0.0];
+        let mut solver = Dopri5::new(2);
+        let tol = Tolerance { rtol: 1e-10, atol: 1e-12, max_step: 1.0 };
+        let stats = solver.integrate(&mut Oscillator, &mut y, 0.0, 10.0, &tol).unwrap();
+        assert!((y[0] - 10f64.cos()).abs() < 1e-8, "{}", y[0]);
+        assert!(stats.rejected < stats.accepted);
+    }
+
+    #[test]
+    fn fixed_step_order_is_five_on_oscillator() {
+        let err = |steps| {
+            let mut y = [1.0, 0.0];
+            Dopri5::new(2).integrate_fixed(&mut Oscillator, &mut y, 0.0, 2.0, steps);
+            (y[0] - 2f64.cos()).hypot(y[1] + 2f64.sin())
+        };
+        let order = (err(20) / err(40)).log2();
+        assert!((order - 5.0).abs() < 0.3, "order {order}");
+    }
+}

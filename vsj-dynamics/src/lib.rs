@@ -1,0 +1,28 @@
+//! Dynamics of a planar free-floating space manipulator whose joints have variable stiffness
+//! (SPEC.md §1; the paper's eqs. 1-17 with their typos corrected), for any number of links.
+//!
+//! - [`kinematics`]: floating-base forward kinematics and the tip Jacobian;
+//! - [`crba`] and [`rnea`]: mass matrix and bias forces by the composite-rigid-body and recursive
+//!   Newton-Euler algorithms, in planar spatial algebra ([`planar`]);
+//! - [`stiffness`]: the lever / ball-screw stiffness map with its hard stops;
+//! - [`model`]: the full equations of motion, momentum and energy;
+//! - [`integrator`]: adaptive Dormand-Prince 5(4);
+//! - [`plant`]: the co-simulation view, stepping with inputs held and impact edges honoured.
+//!
+//! It deliberately knows nothing of FMI, Zenoh, files or logging.
+
+pub mod crba;
+pub mod integrator;
+pub mod kinematics;
+pub mod linalg;
+pub mod model;
+pub mod params;
+pub mod planar;
+pub mod plant;
+pub mod rnea;
+pub mod stiffness;
+
+pub use model::{Drive, Model, Momentum, StateLayout, Workspace};
+pub use params::{ParamError, Params, StiffnessMode};
+pub use plant::{Inputs, Outputs, Plant, Snapshot, StepError};
+pub use stiffness::StiffnessMap;

@@ -1,0 +1,356 @@
+//! The constant model (bodies, joints, mechanism) and the mutable workspace of one evaluation,
+//! split as in Pinocchio's `Model`/`Data`, plus the state layout and the equations of motion.
+
+use crate::crba::crba;
+use crate::kinematics::{body_velocities, forward_kinematics};
+use crate::linalg::{cholesky_in_place, cholesky_solve};
+use crate::params::{BaseParams, JointParams, LinkParams, ParamError, Params, StiffnessMode};
+use crate::planar::{Force, Inertia, Motion};
+use crate::rnea::rnea_bias;
+use crate::stiffness::StiffnessMap;
+
+/// Constant description of the plant.
+#[derive(Clone, Debug)]
+pub struct Model {
+    pub base: BaseParams,
+    pub links: Vec<LinkParams>,
+    pub joints: Vec<JointParams>,
+    pub stiffness_map: StiffnessMap,
+    pub mode: StiffnessMode,
+    /// kg, body 0 is the base
+    pub body_mass: Vec<f64>,
+    /// kg m^2 about each COM, body 0 is the base
+    pub body_inertia: Vec<f64>,
+    pub layout: StateLayout,
+}
+
+/// Where each quantity lives in the flat state vector `y` (length 6 + 6n):
+/// `[x (3+n) | xd (3+n) | theta_d (n) | theta_d_dot (n) | theta_r (n) | theta_r_dot (n)]`
+/// with `x = (x0, y0, theta0, q1..qn)`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StateLayout {
+    pub n: usize,
+}
+
+impl StateLayout {
+    pub fn nq(self) -> usize {
+        self.n + 3
+    }
+    pub fn dim(self) -> usize {
+        6 + 6 * self.n
+    }
+    pub fn pos(self) -> std::ops::Range<usize> {
+        0..self.nq()
+    }
+    pub fn vel(self) -> std::ops::Range<usize> {
+        self.nq()..2 * self.nq()
+    }
+    pub fn theta_d(self, i: usize) -> usize {
+        2 * self.nq() + i
+    }
+    pub fn theta_d_dot(self, i: usize) -> usize {
+        2 * self.nq() + self.n + i
+    }
+    pub fn theta_r(self, i: usize) -> usize {
+        2 * self.nq() + 2 * self.n + i
+    }
+    pub fn theta_r_dot(self, i: usize) -> usize {
+        2 * self.nq() + 3 * self.n + i
+    }
+    pub fn q(self, i: usize) -> usize {
+        3 + i
+    }
+    pub fn qd(self, i: usize) -> usize {
+        self.nq() + 3 + i
+    }
+}
+
+/// Inputs held constant over one integration segment.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Drive {
+    /// main-motor torque per joint, N m
+    pub tau_d: Vec<f64>,
+    /// adjustment-motor torque per joint, N m
+    pub tau_r: Vec<f64>,
+    /// main-motor brake per joint
+    pub brake: Vec<bool>,
+    /// total force at the tip (scheduled impact plus F_ext), N, inertial frame
+    pub tip_force: [f64; 2],
+    /// torque on the base, N m
+    pub tau_base: f64,
+    /// joint stiffness in direct mode, N m/rad (ignored in motor mode)
+    pub k_direct: Vec<f64>,
+}
+
+impl Drive {
+    pub fn idle(n: usize, k: f64) -> Self {
+        Self {
+            tau_d: vec![0.0; n],
+            tau_r: vec![0.0; n],
+            brake: vec![false; n],
+            tip_force: [0.0; 2],
+            tau_base: 0.0,
+            k_direct: vec![k; n],
+        }
+    }
+}
+
+/// Scratch space of one evaluation. Allocated once per model; the hot path allocates nothing.
+#[derive(Clone, Debug)]
+pub struct Workspace {
+    pub phi: Vec<f64>,
+    pub com: Vec<[f64; 2]>,
+    pub joint: Vec<[f64; 2]>,
+    pub tip: [f64; 2],
+    pub axes: Vec<Motion>,
+    pub body_inertia: Vec<Inertia>,
+    pub composite: Vec<Inertia>,
+    pub velocity: Vec<Motion>,
+    pub acceleration: Vec<Motion>,
+    pub subtree_force: Vec<Force>,
+    pub mass_matrix: Vec<f64>,
+    pub bias: Vec<f64>,
+    pub accel: Vec<f64>,
+    pub k: Vec<f64>,
+    pub dk: Vec<f64>,
+}
+
+impl Workspace {
+    pub fn new(model: &Model) -> Self {
+        let n = model.n();
+        let nq = n + 3;
+        Self {
+            phi: vec![0.0; n + 1],
+            com: vec![[0.0; 2]; n + 1],
+            joint: vec![[0.0; 2]; n],
+            tip: [0.0; 2],
+            axes: vec![Motion::default(); nq],
+            body_inertia: vec![Inertia::default(); n + 1],
+            composite: vec![Inertia::default(); n + 1],
+            velocity: vec![Motion::default(); n + 1],
+            acceleration: vec![Motion::default(); n + 1],
+            subtree_force: vec![Force::default(); n + 1],
+            mass_matrix: vec![0.0; nq * nq],
+            bias: vec![0.0; nq],
+            accel: vec![0.0; nq],
+            k: vec![0.0; n],
+            dk: vec![0.0; n],
+        }
+    }
+}
+
+/// Momentum of the bodies (rotor spin excluded).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Momentum {
+    /// N s
+    pub px: f64,
+    /// N s
+    pub py: f64,
+    /// angular momentum about the system COM, N m s
+    pub l: f64,
+}
+
+impl Model {
+    pub fn new(params: &Params) -> Result<Self, ParamError> {
+        params.validate()?;
+        let n = params.n();
+        let mut body_mass = vec![params.base.m];
+        let mut body_inertia = vec![params.base.j];
+        body_mass.extend(params.links.iter().map(|l| l.m));
+        body_inertia.extend(params.links.iter().map(|l| l.j));
+        Ok(Self {
+            base: params.base.clone(),
+            links: params.links.clone(),
+            joints: params.joints.clone(),
+            stiffness_map: StiffnessMap::new(&params.vsj),
+            mode: params.stiffness_mode,
+            body_mass,
+            body_inertia,
+            layout: StateLayout { n },
+        })
+    }
+
+    /// Number of links.
+    pub fn n(&self) -> usize {
+        self.layout.n
+    }
+
+    /// Initial state: zero velocities, `theta_d = N q` (springs relaxed), `theta_r` from `init.k`.
+    pub fn initial_state(&self, params: &Params) -> Vec<f64> {
+        let lay = self.layout;
+        let mut y = vec![0.0; lay.dim()];
+        y[2] = params.init.base_theta;
+        for i in 0..self.n() {
+            y[lay.q(i)] = params.init.q[i];
+            y[lay.theta_d(i)] = self.joints[i].n * params.init.q[i];
+            y[lay.theta_r(i)] = self.stiffness_map.theta_for_stiffness(params.init.k[i]);
+        }
+        y
+    }
+
+    /// Spring deflection `s_i = q_i - theta_d,i / N_i`, rad.
+    pub fn deflection(&self, y: &[f64], i: usize) -> f64 {
+        let lay = self.layout;
+        y[lay.q(i)] - y[lay.theta_d(i)] / self.joints[i].n
+    }
+
+    /// Joint stiffness and dk/dtheta_r for state `y` into `k`, `dk`.
+    pub fn joint_stiffness(&self, y: &[f64], drive: &Drive, k: &mut [f64], dk: &mut [f64]) {
+        for i in 0..self.n() {
+            (k[i], dk[i]) = match self.mode {
+                StiffnessMode::Motor => {
+                    self.stiffness_map.stiffness_and_slope(y[self.layout.theta_r(i)])
+                }
+                StiffnessMode::Direct => (drive.k_direct[i], 0.0),
+            };
+        }
+    }
+
+    /// The equations of motion (SPEC.md §1): `dy = f(y)` under the held `drive`.
+    ///
+    /// Rigid bodies: `M(x) xdd + c(x, xd) = [F_b; tau_spring] + J_e^T F_e` with M by [`crba`] and c
+    /// by [`rnea_bias`]. Main motors: `J_d thdd_d + phi_d thd_d - (k/N) s = tau_d`, or at rest
+    /// when braked. Adjustment motors: `J_r thdd_r + phi_r thd_r = tau_r - tau_R` with inelastic
+    /// stops, or frozen in direct mode.
+    pub fn derivatives(&self, ws: &mut Workspace, y: &[f64], drive: &Drive, dy: &mut [f64]) {
+        let lay = self.layout;
+        let (n, nq) = (self.n(), lay.nq());
+        let x = &y[lay.pos()];
+        let xd = &y[lay.vel()];
+        forward_kinematics(self, x, ws);
+        crba(self, ws);
+        rnea_bias(self, ws, xd);
+
+        let mut k = std::mem::take(&mut ws.k);
+        let mut dk = std::mem::take(&mut ws.dk);
+        self.joint_stiffness(y, drive, &mut k, &mut dk);
+
+        // Generalised forces minus bias: base torque, spring torques, tip force.
+        let tip_wrench = Force::at_point(ws.tip, drive.tip_force);
+        for c in 0..nq {
+            ws.accel[c] = ws.axes[c].dot(tip_wrench) - ws.bias[c];
+        }
+        ws.accel[2] += drive.tau_base;
+        for i in 0..n {
+            ws.accel[3 + i] -= k[i] * self.deflection(y, i);
+        }
+        if !cholesky_in_place(&mut ws.mass_matrix, nq) {
+            // Only reachable with a non-finite state: poison the derivative so the
+            // integrator refuses the step instead of returning garbage.
+            dy.fill(f64::NAN);
+            ws.k = k;
+            ws.dk = dk;
+            return;
+        }
+        cholesky_solve(&ws.mass_matrix, nq, &mut ws.accel);
+
+        dy[lay.pos()].copy_from_slice(xd);
+        dy[lay.vel()].copy_from_slice(&ws.accel);
+        for i in 0..n {
+            let joint = &self.joints[i];
+            let s = self.deflection(y, i);
+            let thd_d = y[lay.theta_d_dot(i)];
+            if drive.brake[i] {
+                dy[lay.theta_d(i)] = 0.0;
+                dy[lay.theta_d_dot(i)] = 0.0;
+            } else {
+                dy[lay.theta_d(i)] = thd_d;
+                dy[lay.theta_d_dot(i)] =
+                    (drive.tau_d[i] - joint.phid * thd_d + k[i] / joint.n * s) / joint.jd;
+            }
+            let (th_r, thd_r) = (y[lay.theta_r(i)], y[lay.theta_r_dot(i)]);
+            match self.mode {
+                StiffnessMode::Direct => {
+                    dy[lay.theta_r(i)] = 0.0;
+                    dy[lay.theta_r_dot(i)] = 0.0;
+                }
+                StiffnessMode::Motor => {
+                    let tau_resist = 0.5 * s * s * dk[i];
+                    let net = drive.tau_r[i] - tau_resist - joint.phir * thd_r;
+                    let on_low = th_r <= 0.0 && thd_r <= 0.0 && net <= 0.0;
+                    let on_high =
+                        th_r >= self.stiffness_map.theta_r_max() && thd_r >= 0.0 && net >= 0.0;
+                    if on_low || on_high {
+                        dy[lay.theta_r(i)] = 0.0;
+                        dy[lay.theta_r_dot(i)] = 0.0;
+                    } else {
+                        dy[lay.theta_r(i)] = thd_r;
+                        dy[lay.theta_r_dot(i)] = net / joint.jr;
+                    }
+                }
+            }
+        }
+        ws.k = k;
+        ws.dk = dk;
+    }
+
+    /// Inelastic hard stops: puts `theta_r` back on a stop it passed and zeroes its velocity.
+    /// Returns true when the state changed.
+    pub fn apply_stops(&self, y: &mut [f64]) -> bool {
+        if self.mode == StiffnessMode::Direct {
+            return false;
+        }
+        let lay = self.layout;
+        let top = self.stiffness_map.theta_r_max();
+        let mut changed = false;
+        for i in 0..self.n() {
+            let (ir, iv) = (lay.theta_r(i), lay.theta_r_dot(i));
+            if y[ir] < 0.0 || (y[ir] == 0.0 && y[iv] < 0.0) {
+                y[ir] = 0.0;
+                y[iv] = 0.0;
+                changed = true;
+            } else if y[ir] > top || (y[ir] == top && y[iv] > 0.0) {
+                y[ir] = top;
+                y[iv] = 0.0;
+                changed = true;
+            }
+        }
+        changed
+    }
+
+    /// Linear momentum and angular momentum about the system COM, of the bodies alone.
+    pub fn momentum(&self, ws: &mut Workspace, y: &[f64]) -> Momentum {
+        let lay = self.layout;
+        forward_kinematics(self, &y[lay.pos()], ws);
+        body_velocities(ws, &y[lay.vel()]);
+        let (mut px, mut py, mut l_origin) = (0.0, 0.0, 0.0);
+        let (mut mass, mut mcx, mut mcy) = (0.0, 0.0, 0.0);
+        for j in 0..=self.n() {
+            let (m, c) = (self.body_mass[j], ws.com[j]);
+            let v = ws.velocity[j].point_velocity(c);
+            px += m * v[0];
+            py += m * v[1];
+            l_origin += self.body_inertia[j] * ws.velocity[j].w + m * (c[0] * v[1] - c[1] * v[0]);
+            mass += m;
+            mcx += m * c[0];
+            mcy += m * c[1];
+        }
+        let com = [mcx / mass, mcy / mass];
+        Momentum { px, py, l: l_origin - (com[0] * py - com[1] * px) }
+    }
+
+    /// Total mechanical energy: bodies, rotor spin (`0.5 J thd^2` of each rotor alone) and springs.
+    pub fn energy(&self, ws: &mut Workspace, y: &[f64], drive: &Drive) -> f64 {
+        let lay = self.layout;
+        forward_kinematics(self, &y[lay.pos()], ws);
+        body_velocities(ws, &y[lay.vel()]);
+        let mut energy = 0.0;
+        for j in 0..=self.n() {
+            let inertia = Inertia::body(self.body_mass[j], self.body_inertia[j], ws.com[j]);
+            energy += 0.5 * ws.velocity[j].dot(inertia * ws.velocity[j]);
+        }
+        let mut k = std::mem::take(&mut ws.k);
+        let mut dk = std::mem::take(&mut ws.dk);
+        self.joint_stiffness(y, drive, &mut k, &mut dk);
+        for i in 0..self.n() {
+            let joint = &self.joints[i];
+            let (thd_d, thd_r) = (y[lay.theta_d_dot(i)], y[lay.theta_r_dot(i)]);
+            let s = self.deflection(y, i);
+            energy += 0.5 * joint.jd * thd_d * thd_d + 0.5 * joint.jr * thd_r * thd_r;
+            energy += 0.5 * k[i] * s * s;
+        }
+        ws.k = k;
+        ws.dk = dk;
+        energy
+    }
+}

@@ -1,0 +1,404 @@
+//! The plant as a co-simulation slave: time, state, held inputs, and `advance(h)`, which
+//! substeps with DOPRI5 and splits exactly at the impact's start and end (SPEC.md §2
+//! "Conventions"). No FMI here: `plant-fmu` wraps this.
+
+use crate::integrator::{Dopri5, IntegrationError, IntegrationStats, OdeSystem, Tolerance};
+use crate::model::{Drive, Model, Workspace};
+use crate::params::{ImpactParams, ParamError, Params, StiffnessMode};
+use crate::kinematics::{body_velocities, forward_kinematics};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// Times closer than this (relative to max(1, |t|)) count as equal: communication points that
+/// a master accumulates in floating point land on the impact edges.
+pub const TIME_EPSILON: f64 = 1e-10;
+
+/// Inputs as the master sets them; sampled at the start of each step and held over it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Inputs {
+    /// N m
+    pub tau_d: Vec<f64>,
+    /// N m
+    pub tau_r: Vec<f64>,
+    /// N m/rad, used in direct mode
+    pub k_cmd: Vec<f64>,
+    pub brake: Vec<bool>,
+    /// N, inertial frame, at the tip
+    pub f_ext: [f64; 2],
+    /// N m
+    pub tau_base: f64,
+}
+
+impl Inputs {
+    /// SPEC start values: zero torques and force, `k_cmd = 3000`, brakes released.
+    pub fn start(n: usize) -> Self {
+        Self {
+            tau_d: vec![0.0; n],
+            tau_r: vec![0.0; n],
+            k_cmd: vec![3000.0; n],
+            brake: vec![false; n],
+            f_ext: [0.0; 2],
+            tau_base: 0.0,
+        }
+    }
+
+    /// The first non-finite input, by its FMU-style name.
+    pub fn first_non_finite(&self) -> Option<String> {
+        let vectors = [("tau_d", &self.tau_d), ("tau_r", &self.tau_r), ("k_cmd", &self.k_cmd)];
+        for (name, values) in vectors {
+            if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+                return Some(format!("{name}[{}]", i + 1));
+            }
+        }
+        for (i, v) in self.f_ext.iter().enumerate() {
+            if !v.is_finite() {
+                return Some(format!("F_ext[{}]", i + 1));
+            }
+        }
+        (!self.tau_base.is_finite()).then(|| "tau_base".to_string())
+    }
+}
+
+/// Everything a user sees of the plant at one communication point (SPEC.md §2 outputs).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Outputs {
+    pub base_x: f64,
+    pub base_y: f64,
+    pub base_theta: f64,
+    pub base_vx: f64,
+    pub base_vy: f64,
+    pub base_omega: f64,
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    pub theta_d: Vec<f64>,
+    pub theta_d_dot: Vec<f64>,
+    pub theta_r: Vec<f64>,
+    pub theta_r_dot: Vec<f64>,
+    pub k: Vec<f64>,
+    pub deflection: Vec<f64>,
+    pub tau_spring: Vec<f64>,
+    pub tau_resist: Vec<f64>,
+    pub ee_x: f64,
+    pub ee_y: f64,
+    pub ee_vx: f64,
+    pub ee_vy: f64,
+    pub momentum_px: f64,
+    pub momentum_py: f64,
+    pub momentum_l: f64,
+    pub energy: f64,
+    pub contact: bool,
+}
+
+/// What `advance` can refuse.
+#[derive(Clone, Debug, PartialEq, Error)]
+pub enum StepError {
+    #[error("communication step size must be > 0 and finite, got {0}")]
+    BadStepSize(f64),
+    #[error("input {0} is not finite")]
+    NonFiniteInput(String),
+    #[error("input vector {name} has {actual} entries, expected {expected}")]
+    InputLength { name: &'static str, expected: usize, actual: usize },
+    #[error(transparent)]
+    Integration(#[from] IntegrationError),
+}
+
+/// The restorable part of a plant (for FMU get/set/serialize state).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Snapshot {
+    pub params: Params,
+    pub time: f64,
+    pub state: Vec<f64>,
+    pub k_direct: Vec<f64>,
+    pub brake: Vec<bool>,
+    pub inputs: Inputs,
+    pub next_step: f64,
+}
+
+struct System<'a> {
+    model: &'a Model,
+    ws: &'a mut Workspace,
+    drive: &'a Drive,
+}
+
+impl OdeSystem for System<'_> {
+    fn rhs(&mut self, y: &[f64], dy: &mut [f64]) {
+        self.model.derivatives(self.ws, y, self.drive, dy);
+    }
+    fn project(&mut self, y: &mut [f64]) -> bool {
+        self.model.apply_stops(y)
+    }
+}
+
+/// A running plant.
+#[derive(Clone, Debug)]
+pub struct Plant {
+    params: Params,
+    model: Model,
+    ws: Workspace,
+    solver: Dopri5,
+    time: f64,
+    state: Vec<f64>,
+    drive: Drive,
+    inputs: Inputs,
+    stats: IntegrationStats,
+}
+
+impl Plant {
+    /// A plant at its initial state at `start_time`.
+    pub fn new(params: Params, start_time: f64) -> Result<Self, ParamError> {
+        let model = Model::new(&params)?;
+        if !start_time.is_finite() {
+            return Err(ParamError::Invalid {
+                name: "start time".into(),
+                value: start_time,
+                requirement: "finite",
+            });
+        }
+        let n = params.n();
+        let state = model.initial_state(&params);
+        let mut drive = Drive::idle(n, 0.0);
+        drive.k_direct.clone_from(&params.init.k);
+        Ok(Self {
+            ws: Workspace::new(&model),
+            solver: Dopri5::new(model.layout.dim()),
+            time: start_time,
+            state,
+            drive,
+            inputs: Inputs::start(n),
+            stats: IntegrationStats::default(),
+            model,
+            params,
+        })
+    }
+
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// s
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// The flat state vector (layout: [`crate::model::StateLayout`]).
+    pub fn state(&self) -> &[f64] {
+        &self.state
+    }
+
+    pub fn inputs(&self) -> &Inputs {
+        &self.inputs
+    }
+
+    /// Sets the inputs for the next step. Nothing changes in the outputs until `advance`.
+    pub fn set_inputs(&mut self, inputs: Inputs) -> Result<(), StepError> {
+        let n = self.model.n();
+        for (name, len) in [
+            ("tau_d", inputs.tau_d.len()),
+            ("tau_r", inputs.tau_r.len()),
+            ("k_cmd", inputs.k_cmd.len()),
+            ("brake", inputs.brake.len()),
+        ] {
+            if len != n {
+                return Err(StepError::InputLength { name, expected: n, actual: len });
+            }
+        }
+        if let Some(name) = inputs.first_non_finite() {
+            return Err(StepError::NonFiniteInput(name));
+        }
+        self.inputs = inputs;
+        Ok(())
+    }
+
+    pub fn inputs_mut(&mut self) -> &mut Inputs {
+        &mut self.inputs
+    }
+
+    /// Integration work since the plant was created.
+    pub fn stats(&self) -> IntegrationStats {
+        self.stats
+    }
+
+    /// Whether the scheduled impact acts at time `t`: `t0 <= t < t0 + duration`.
+    pub fn impact_active(impact: &ImpactParams, t: f64) -> bool {
+        let eps = TIME_EPSILON * t.abs().max(1.0);
+        t >= impact.t0 - eps && t < impact.t0 + impact.duration - eps
+    }
+
+    /// Advances by `h`: samples the inputs, then integrates with substeps that land exactly on
+    /// the impact's start and end. On error the plant is left as it was.
+    pub fn advance(&mut self, h: f64) -> Result<IntegrationStats, StepError> {
+        if !(h > 0.0 && h.is_finite()) {
+            return Err(StepError::BadStepSize(h));
+        }
+        if let Some(name) = self.inputs.first_non_finite() {
+            return Err(StepError::NonFiniteInput(name));
+        }
+        let lay = self.model.layout;
+        let mut y = self.state.clone();
+        // Sample the inputs (held over the step).
+        let map = &self.model.stiffness_map;
+        for i in 0..self.model.n() {
+            self.drive.tau_d[i] = self.inputs.tau_d[i];
+            self.drive.tau_r[i] = self.inputs.tau_r[i];
+            self.drive.brake[i] = self.inputs.brake[i];
+            if self.inputs.brake[i] {
+                y[lay.theta_d_dot(i)] = 0.0; // ideal brake: rotor energy is lost at once
+            }
+        }
+        let mut k_direct = self.drive.k_direct.clone();
+        if self.model.mode == StiffnessMode::Direct {
+            for (k, cmd) in k_direct.iter_mut().zip(&self.inputs.k_cmd) {
+                *k = map.clamp(*cmd);
+            }
+        }
+        let previous_k = std::mem::replace(&mut self.drive.k_direct, k_direct);
+        self.drive.tau_base = self.inputs.tau_base;
+
+        let (t_start, t_end) = (self.time, self.time + h);
+        let impact = self.params.impact.clone();
+        let eps = TIME_EPSILON * t_end.abs().max(1.0);
+        let mut edges = [t_start, t_end, t_end, t_end];
+        let mut count = 1;
+        for edge in [impact.t0, impact.t0 + impact.duration] {
+            if edge > t_start + eps && edge < t_end - eps && edge > edges[count - 1] {
+                edges[count] = edge;
+                count += 1;
+            }
+        }
+        edges[count] = t_end;
+        let tolerance = Tolerance {
+            rtol: self.params.solver.rtol,
+            atol: self.params.solver.atol,
+            max_step: self.params.solver.max_step,
+        };
+        let saved_next_step = self.solver.next_step;
+        let mut stats = IntegrationStats::default();
+        for w in 0..count {
+            let (a, b) = (edges[w], edges[w + 1]);
+            let mid = 0.5 * (a + b);
+            let hit = impact.duration > 0.0 && mid >= impact.t0 && mid < impact.t0 + impact.duration;
+            self.drive.tip_force = [
+                self.inputs.f_ext[0] + if hit { impact.fx } else { 0.0 },
+                self.inputs.f_ext[1] + if hit { impact.fy } else { 0.0 },
+            ];
+            let mut system = System { model: &self.model, ws: &mut self.ws, drive: &self.drive };
+            match self.solver.integrate(&mut system, &mut y, a, b, &tolerance) {
+                Ok(s) => stats += s,
+                Err(e) => {
+                    self.drive.k_direct = previous_k;
+                    self.solver.next_step = saved_next_step;
+                    return Err(e.into());
+                }
+            }
+        }
+        self.state = y;
+        self.time = t_end;
+        self.stats += stats;
+        Ok(stats)
+    }
+
+    /// Jumps the clock without integrating (a master's `SetupExperiment`-style start time).
+    pub fn set_time(&mut self, t: f64) {
+        self.time = t;
+    }
+
+    /// The outputs at the current time.
+    pub fn outputs(&mut self) -> Outputs {
+        let mut out = Outputs::default();
+        self.outputs_into(&mut out);
+        out
+    }
+
+    /// The outputs at the current time into `out`, reusing its vectors.
+    pub fn outputs_into(&mut self, out: &mut Outputs) {
+        let model = &self.model;
+        let lay = model.layout;
+        let n = model.n();
+        let y = &self.state;
+        let ws = &mut self.ws;
+        forward_kinematics(model, &y[lay.pos()], ws);
+        body_velocities(ws, &y[lay.vel()]);
+        out.base_x = y[0];
+        out.base_y = y[1];
+        out.base_theta = y[2];
+        out.base_vx = y[lay.nq()];
+        out.base_vy = y[lay.nq() + 1];
+        out.base_omega = y[lay.nq() + 2];
+        let tip_v = ws.velocity[n].point_velocity(ws.tip);
+        (out.ee_x, out.ee_y, out.ee_vx, out.ee_vy) = (ws.tip[0], ws.tip[1], tip_v[0], tip_v[1]);
+        let mut k = vec![0.0; n];
+        let mut dk = vec![0.0; n];
+        model.joint_stiffness(y, &self.drive, &mut k, &mut dk);
+        let per_joint = |f: &dyn Fn(usize) -> f64, v: &mut Vec<f64>| {
+            v.clear();
+            v.extend((0..n).map(f));
+        };
+        per_joint(&|i| y[lay.q(i)], &mut out.q);
+        per_joint(&|i| y[lay.qd(i)], &mut out.qd);
+        per_joint(&|i| y[lay.theta_d(i)], &mut out.theta_d);
+        per_joint(&|i| y[lay.theta_d_dot(i)], &mut out.theta_d_dot);
+        per_joint(&|i| y[lay.theta_r(i)], &mut out.theta_r);
+        per_joint(&|i| y[lay.theta_r_dot(i)], &mut out.theta_r_dot);
+        per_joint(&|i| k[i], &mut out.k);
+        per_joint(&|i| model.deflection(y, i), &mut out.deflection);
+        per_joint(&|i| -k[i] * model.deflection(y, i), &mut out.tau_spring);
+        per_joint(&|i| 0.5 * model.deflection(y, i).powi(2) * dk[i], &mut out.tau_resist);
+        let p = model.momentum(ws, y);
+        (out.momentum_px, out.momentum_py, out.momentum_l) = (p.px, p.py, p.l);
+        out.energy = model.energy(ws, y, &self.drive);
+        out.contact = Self::impact_active(&self.params.impact, self.time);
+    }
+
+    /// Everything needed to resume this plant bit for bit.
+    pub fn snapshot(&self) -> Snapshot {
+        Snapshot {
+            params: self.params.clone(),
+            time: self.time,
+            state: self.state.clone(),
+            k_direct: self.drive.k_direct.clone(),
+            brake: self.drive.brake.clone(),
+            inputs: self.inputs.clone(),
+            next_step: self.solver.next_step,
+        }
+    }
+
+    /// Rebuilds a plant from a snapshot, checking it for consistency.
+    pub fn restore(snapshot: Snapshot) -> Result<Self, RestoreError> {
+        let mut plant = Plant::new(snapshot.params, snapshot.time)?;
+        let n = plant.model.n();
+        if snapshot.state.len() != plant.model.layout.dim()
+            || snapshot.k_direct.len() != n
+            || snapshot.brake.len() != n
+        {
+            return Err(RestoreError::Shape);
+        }
+        if !snapshot.state.iter().chain(&snapshot.k_direct).all(|v| v.is_finite())
+            || !snapshot.next_step.is_finite()
+        {
+            return Err(RestoreError::NonFinite);
+        }
+        plant.set_inputs(snapshot.inputs).map_err(|e| RestoreError::Inputs(e.to_string()))?;
+        plant.state = snapshot.state;
+        plant.drive.k_direct = snapshot.k_direct;
+        plant.drive.brake = snapshot.brake;
+        plant.solver.next_step = snapshot.next_step.max(0.0);
+        Ok(plant)
+    }
+}
+
+/// A snapshot that does not describe a valid plant.
+#[derive(Clone, Debug, PartialEq, Error)]
+pub enum RestoreError {
+    #[error(transparent)]
+    Params(#[from] ParamError),
+    #[error("snapshot vectors do not match the number of links")]
+    Shape,
+    #[error("snapshot holds non-finite values")]
+    NonFinite,
+    #[error("snapshot inputs are invalid: {0}")]
+    Inputs(String),
+}
