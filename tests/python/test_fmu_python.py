@@ -82,10 +82,10 @@ def compare_with_reference(fmu_result, rows, names):
 
 def test_fmu_matches_an_independent_model_in_motor_mode(fmu_path):
     names = ["base.omega", "base.theta", "q[1]", "q[2]", "qd[1]", "qd[2]", "theta_d_dot[1]", "theta_r[1]",
-             "k[1]", "momentum.L", "energy", "ee.vx", "ee.vy", "deflection[2]"]
-    result = fmpy.simulate_fmu(fmu_path, fmi_type="CoSimulation", start_time=0.0, stop_time=3.0, output_interval=H,
+             "k[1]", "momentum.L", "momentum.Px", "energy", "ee.vx", "ee.vy", "deflection[1]", "deflection[2]"]
+    result = fmpy.simulate_fmu(fmu_path, fmi_type="CoSimulation", start_time=0.0, stop_time=5.0, output_interval=H,
                                output=names)
-    rows = ref.simulate(ref.Params(), steps=300, h=H)
+    rows = ref.simulate(ref.Params(), steps=500, h=H)
     worst = compare_with_reference(result, rows, names)
     assert max(worst.values()) < 1e-6, worst
 

@@ -37,6 +37,8 @@ fn main() {
         ("theta_r1", Box::new(|o| o.theta_r[0])),
         ("k1", Box::new(|o| o.k[0])),
         ("tau_R1", Box::new(|o| o.tau_resist[0])),
+        ("deflection2", Box::new(|o| o.deflection[1])),
+        ("deflection1", Box::new(|o| o.deflection[0])),
         ("energy", Box::new(|o| o.energy)),
         ("L", Box::new(|o| o.momentum_l)),
         ("ee.vx", Box::new(|o| o.ee_vx)),

@@ -106,6 +106,9 @@ pub struct Dopri5 {
     y_new: Vec<f64>,
     /// step size the controller proposes next, s (0 = not yet chosen)
     pub next_step: f64,
+    /// largest |y_i| seen so far: the error scale is relative to each component's magnitude
+    /// over the run, not to its momentary value, so zero crossings do not force tiny steps
+    pub magnitude: Vec<f64>,
 }
 
 impl Dopri5 {
@@ -115,6 +118,7 @@ impl Dopri5 {
             stage: vec![0.0; dim],
             y_new: vec![0.0; dim],
             next_step: 0.0,
+            magnitude: vec![0.0; dim],
         }
     }
 
@@ -149,7 +153,7 @@ impl Dopri5 {
                     + E5 * self.k[4][i]
                     + E6 * self.k[5][i]
                     + E7 * self.k[6][i]);
-            let scale = tol.atol + tol.rtol * y[i].abs().max(self.y_new[i].abs());
+            let scale = tol.atol + tol.rtol * y[i].abs().max(self.y_new[i].abs()).max(self.magnitude[i]);
             sum += (e / scale) * (e / scale);
         }
         (sum / dim as f64).sqrt()
@@ -198,6 +202,9 @@ impl Dopri5 {
             if err <= 1.0 {
                 stats.accepted += 1;
                 y.copy_from_slice(&self.y_new);
+                for (m, v) in self.magnitude.iter_mut().zip(y.iter()) {
+                    *m = m.max(v.abs());
+                }
                 t = if last { t1 } else { t + h };
                 let mut factor = if err == 0.0 { 5.0 } else { (0.9 * err.powf(-0.2)).clamp(0.2, 5.0) };
                 if rejected_last {

@@ -130,7 +130,7 @@ pub struct SolverParams {
 
 impl Default for SolverParams {
     fn default() -> Self {
-        Self { max_step: 0.01, rtol: 1e-8, atol: 1e-10 }
+        Self { max_step: 0.01, rtol: 3e-9, atol: 1e-10 }
     }
 }
 

@@ -112,6 +112,7 @@ pub struct Snapshot {
     pub brake: Vec<bool>,
     pub inputs: Inputs,
     pub next_step: f64,
+    pub magnitude: Vec<f64>,
 }
 
 struct System<'a> {
@@ -276,6 +277,7 @@ impl Plant {
             max_step: self.params.solver.max_step,
         };
         let saved_next_step = self.solver.next_step;
+        let saved_magnitude = self.solver.magnitude.clone();
         let mut stats = IntegrationStats::default();
         for w in 0..count {
             let (a, b) = (edges[w], edges[w + 1]);
@@ -291,6 +293,7 @@ impl Plant {
                 Err(e) => {
                     self.drive.k_direct = previous_k;
                     self.solver.next_step = saved_next_step;
+                    self.solver.magnitude = saved_magnitude;
                     return Err(e.into());
                 }
             }
@@ -363,6 +366,7 @@ impl Plant {
             brake: self.drive.brake.clone(),
             inputs: self.inputs.clone(),
             next_step: self.solver.next_step,
+            magnitude: self.solver.magnitude.clone(),
         }
     }
 
@@ -371,12 +375,13 @@ impl Plant {
         let mut plant = Plant::new(snapshot.params, snapshot.time)?;
         let n = plant.model.n();
         if snapshot.state.len() != plant.model.layout.dim()
+            || snapshot.magnitude.len() != plant.model.layout.dim()
             || snapshot.k_direct.len() != n
             || snapshot.brake.len() != n
         {
             return Err(RestoreError::Shape);
         }
-        if !snapshot.state.iter().chain(&snapshot.k_direct).all(|v| v.is_finite())
+        if !snapshot.state.iter().chain(&snapshot.k_direct).chain(&snapshot.magnitude).all(|v| v.is_finite())
             || !snapshot.next_step.is_finite()
         {
             return Err(RestoreError::NonFinite);
@@ -386,6 +391,7 @@ impl Plant {
         plant.drive.k_direct = snapshot.k_direct;
         plant.drive.brake = snapshot.brake;
         plant.solver.next_step = snapshot.next_step.max(0.0);
+        plant.solver.magnitude = snapshot.magnitude;
         Ok(plant)
     }
 }

@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Installs what the build and the tests need on a fresh Debian machine with Rust:
+# libclang (bindgen, for fmi-sys) and a Python venv with fmpy, fmu-manipulation-toolbox and pytest.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+if ! ls /usr/lib/llvm-*/lib/libclang.so* >/dev/null 2>&1 || ! ls /usr/lib/llvm-*/lib/clang/*/include/stddef.h >/dev/null 2>&1; then
+    echo "setup: installing libclang-dev (needed by bindgen)"
+    if [ "$(id -u)" -eq 0 ]; then SUDO=""; else SUDO="sudo"; fi
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq libclang-dev >/dev/null
+fi
+
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import fmpy, fmpy.validation, pytest, scipy, fmu_manipulation_toolbox" 2>/dev/null; then
+    echo "setup: creating the Python venv (.venv)"
+    python3 -m venv .venv
+    .venv/bin/pip install -q --upgrade pip
+    .venv/bin/pip install -q -r tests/python/requirements.txt
+fi
