@@ -99,8 +99,14 @@ fn excited(params: &Params) -> (Plant, f64) {
 
 #[test]
 fn energy_is_conserved_without_damping_in_both_modes() {
-    for mode in [StiffnessMode::Motor, StiffnessMode::Direct] {
-        let mut params = tight(Params::default());
+    // 1e-9 at tight tolerances (the law); the default settings stay within 1e-7.
+    for (mode, tolerance, bound) in [
+        (StiffnessMode::Motor, true, 1e-9),
+        (StiffnessMode::Direct, true, 1e-9),
+        (StiffnessMode::Motor, false, 1e-7),
+        (StiffnessMode::Direct, false, 1e-7),
+    ] {
+        let mut params = if tolerance { tight(Params::default()) } else { Params::default() };
         params.stiffness_mode = mode;
         params.init.k = vec![1500.0, 1500.0]; // away from the stops, so tau_R can move the pivot freely
         for j in &mut params.joints {
@@ -117,7 +123,8 @@ fn energy_is_conserved_without_damping_in_both_modes() {
         if mode == StiffnessMode::Motor {
             assert!((o.k[0] - 1500.0).abs() > 1e-6, "tau_R must have moved the pivot");
         }
-        assert!(worst < 1e-9, "{mode:?}: relative energy drift {worst:e}");
+        eprintln!("{mode:?}, rtol {}: relative energy drift {worst:e}", params.solver.rtol);
+        assert!(worst < bound, "{mode:?}: relative energy drift {worst:e}");
     }
 }
 
