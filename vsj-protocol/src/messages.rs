@@ -1,0 +1,201 @@
+//! Message types. Field order is the bincode order; JSON uses the same names.
+
+use serde::{Deserialize, Serialize};
+
+/// The protocol version every message carries.
+pub const VERSION: u32 = 1;
+
+/// The plant's outputs as the controller sees them (FMU outputs of the same names).
+#[allow(non_snake_case)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PlantState {
+    pub base_x: f64,
+    pub base_y: f64,
+    pub base_theta: f64,
+    pub base_vx: f64,
+    pub base_vy: f64,
+    pub base_omega: f64,
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    pub theta_d: Vec<f64>,
+    pub theta_d_dot: Vec<f64>,
+    pub theta_r: Vec<f64>,
+    pub theta_r_dot: Vec<f64>,
+    pub k: Vec<f64>,
+    pub deflection: Vec<f64>,
+    pub tau_spring: Vec<f64>,
+    pub tau_R: Vec<f64>,
+    pub ee_x: f64,
+    pub ee_y: f64,
+    pub ee_vx: f64,
+    pub ee_vy: f64,
+    pub momentum_px: f64,
+    pub momentum_py: f64,
+    pub momentum_l: f64,
+    pub energy: f64,
+}
+
+/// One control request per doStep; `seq == 0` starts or resets the run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepRequest {
+    pub version: u32,
+    pub run: String,
+    pub seq: u64,
+    /// s
+    pub t: f64,
+    /// s
+    pub dt: f64,
+    pub contact: bool,
+    pub state: PlantState,
+}
+
+/// Solver statistics of one control step.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OptimizerStats {
+    pub fitness: f64,
+    pub generations: u32,
+    pub evaluations: u32,
+    pub solve_us: u32,
+}
+
+/// The controller's command for one step.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepReply {
+    pub version: u32,
+    pub seq: u64,
+    /// N m
+    pub tau_d: Vec<f64>,
+    pub brake: Vec<bool>,
+    /// N m
+    pub tau_r: Vec<f64>,
+    /// N m/rad
+    pub k_cmd: Vec<f64>,
+    /// N m/rad
+    pub k_desired: Vec<f64>,
+    /// rad
+    pub theta_r_desired: Vec<f64>,
+    pub stats: Option<OptimizerStats>,
+}
+
+/// Published on `vsj/{run}/stiffness` every step.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StiffnessSample {
+    pub version: u32,
+    pub run: String,
+    pub seq: u64,
+    pub t: f64,
+    pub k_actual: Vec<f64>,
+    pub k_desired: Vec<f64>,
+}
+
+/// Published on `vsj/{run}/telemetry` every step: the state and the command.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Telemetry {
+    pub version: u32,
+    pub run: String,
+    pub seq: u64,
+    pub t: f64,
+    pub state: PlantState,
+    pub command: StepReply,
+}
+
+/// Published on `vsj/{run}/optimizer` every solve.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OptimizerSample {
+    pub t: f64,
+    pub best_fitness: f64,
+    pub generations: u32,
+    pub evaluations: u32,
+    pub solve_us: u32,
+}
+
+/// Sent with `reply_err` for a request the controller cannot answer.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ErrorReply {
+    pub version: u32,
+    pub seq: u64,
+    pub code: String,
+    pub message: String,
+}
+
+/// The SPEC's error codes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ErrorCode {
+    Decode,
+    Version,
+    Run,
+    Length,
+    NonFinite,
+    Sequence,
+    Internal,
+}
+
+impl ErrorCode {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ErrorCode::Decode => "decode",
+            ErrorCode::Version => "version",
+            ErrorCode::Run => "run",
+            ErrorCode::Length => "length",
+            ErrorCode::NonFinite => "non_finite",
+            ErrorCode::Sequence => "sequence",
+            ErrorCode::Internal => "internal",
+        }
+    }
+}
+
+impl PlantState {
+    /// The per-joint vectors, by their wire names.
+    pub fn vectors(&self) -> [(&'static str, &Vec<f64>); 10] {
+        [
+            ("q", &self.q),
+            ("qd", &self.qd),
+            ("theta_d", &self.theta_d),
+            ("theta_d_dot", &self.theta_d_dot),
+            ("theta_r", &self.theta_r),
+            ("theta_r_dot", &self.theta_r_dot),
+            ("k", &self.k),
+            ("deflection", &self.deflection),
+            ("tau_spring", &self.tau_spring),
+            ("tau_R", &self.tau_R),
+        ]
+    }
+
+    /// The scalars, by their wire names.
+    pub fn scalars(&self) -> [(&'static str, f64); 14] {
+        [
+            ("base_x", self.base_x),
+            ("base_y", self.base_y),
+            ("base_theta", self.base_theta),
+            ("base_vx", self.base_vx),
+            ("base_vy", self.base_vy),
+            ("base_omega", self.base_omega),
+            ("ee_x", self.ee_x),
+            ("ee_y", self.ee_y),
+            ("ee_vx", self.ee_vx),
+            ("ee_vy", self.ee_vy),
+            ("momentum_px", self.momentum_px),
+            ("momentum_py", self.momentum_py),
+            ("momentum_l", self.momentum_l),
+            ("energy", self.energy),
+        ]
+    }
+
+    /// A state of `n` joints, all zero.
+    pub fn zeros(n: usize) -> Self {
+        let z = vec![0.0; n];
+        Self {
+            q: z.clone(),
+            qd: z.clone(),
+            theta_d: z.clone(),
+            theta_d_dot: z.clone(),
+            theta_r: z.clone(),
+            theta_r_dot: z.clone(),
+            k: z.clone(),
+            deflection: z.clone(),
+            tau_spring: z.clone(),
+            tau_R: z,
+            ..Self::default()
+        }
+    }
+}
