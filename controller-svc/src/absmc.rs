@@ -27,6 +27,12 @@ pub struct AbsmcConfig {
     /// phi^, estimate of the adjustment-motor damping, N m s/rad (paper: 0.8 phi_r = 0.4)
     pub phi_hat: f64,
     /// Boundary-layer width Phi of `sat(sigma / Phi)`, rad/s. 0 gives the paper's `sgn(sigma)`.
+    ///
+    /// Default 0.5 rad/s. With the torque held over a 10 ms step, `sgn` chatters and the estimate rho^ (which
+    /// only grows outside the layer, eq. 46) winds up without bound: each step's switching torque `rho^` changes
+    /// the rate by `rho^ dt / J_r`, so sigma never settles. With `Phi = 0.5` the switching term's gain
+    /// `rho^ / Phi` stays below the discrete-time limit `2 J_r / dt` for rho^ up to about 10 N m, well above the
+    /// 4-5 N m it reaches in the tests. `sgn` is fine at a 1 ms control rate (see `examples/absmc_figures.rs`).
     pub boundary_layer: f64,
     /// Initial value of the uncertainty-bound estimate rho^, N m.
     pub rho_initial: f64,
@@ -295,7 +301,9 @@ impl Absmc {
             ("target", target),
         ] {
             if !value.is_finite() {
-                return Err(AbsmcError::BadInput(format!("{name} = {value} is not finite")));
+                return Err(AbsmcError::BadInput(format!(
+                    "{name} = {value} is not finite"
+                )));
             }
         }
         if !self.started {
@@ -373,10 +381,7 @@ mod tests {
             beta: 0.05,
             ..base.clone()
         };
-        assert!(matches!(
-            Absmc::new(edge),
-            Err(AbsmcError::Unstable { .. })
-        ));
+        assert!(matches!(Absmc::new(edge), Err(AbsmcError::Unstable { .. })));
         for bad in [
             AbsmcConfig {
                 c1: f64::NAN,
@@ -467,12 +472,18 @@ mod tests {
                 let k2 = f(std::array::from_fn(|i| x[i] + 0.5 * h * k1[i]));
                 let k3 = f(std::array::from_fn(|i| x[i] + 0.5 * h * k2[i]));
                 let k4 = f(std::array::from_fn(|i| x[i] + h * k3[i]));
-                x = std::array::from_fn(|i| x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+                x = std::array::from_fn(|i| {
+                    x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+                });
             }
             assert!((r.theta - x[0]).abs() < 1e-9, "{} vs {}", r.theta, x[0]);
             assert!((r.rate - x[1]).abs() < 1e-8);
             assert!((r.accel - x[2]).abs() < 1e-7);
             assert!(r.theta <= target + 1e-12, "no overshoot");
+        }
+        // After 10 s (w t = 40) the reference has settled on the target.
+        for _ in 0..900 {
+            filter.advance(0.01, target);
         }
         assert!((filter.reference().theta - target).abs() < 1e-9 * target);
         // Peak rate 0.271 w D for a step from rest.

@@ -8,10 +8,20 @@
 //! - [`policy`]: the [`policy::Policy`] trait, the soft-grasp policy (CDEOLOC online, warm-started) and the
 //!   fixed-stiffness baseline;
 //! - [`metrics`]: SPEC.md §5's closed-loop metrics over sampled time series;
-//! - [`bench_cli`]: the `optimize-bench` tool behind the binary.
+//! - [`simulation`]: a policy in lockstep with the in-process physics crate, and a one-motor ABSMC rig, the
+//!   reference loops of the tests, examples and benchmarks;
+//! - [`bench_cli`]: the `optimize-bench` tool behind the binary;
+//! - [`service`]: the Zenoh service (SPEC.md §3) around the policies.
 //!
-//! What it deliberately does not do: no transport (no Zenoh, no message encoding), no files, no logging,
-//! no clock except the optimiser's solve timing. The Zenoh service wraps this library.
+//! The algorithm modules do no transport, files or logging, and read no clock except the optimiser's solve
+//! timing; only [`service`] talks Zenoh.
+
+#![warn(missing_docs)]
 
 pub mod absmc;
+pub mod bench_cli;
 pub mod metrics;
+pub mod policy;
+pub mod rollout;
+pub mod service;
+pub mod simulation;

@@ -1,4 +1,111 @@
-fn main() {
-    eprintln!("controller-svc: serving over Zenoh is not available yet");
-    std::process::exit(2);
+//! `controller-svc`: the soft-grasp controller service. Without a subcommand it serves over Zenoh; the
+//! `optimize-bench` tool benchmarks the optimiser.
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use controller::bench_cli::{self, AlgorithmArg, BenchRequest, FunctionArg};
+use controller::service;
+
+#[derive(Parser)]
+#[command(
+    name = "controller-svc",
+    version,
+    about = "Soft-grasp controller service (serves over Zenoh without a subcommand) and tools"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    /// serve only this run id (default: every run, vsj/*/controller/step)
+    #[arg(long)]
+    run: Option<String>,
+    /// Zenoh endpoint to listen on (repeatable)
+    #[arg(long)]
+    listen: Vec<String>,
+    /// Zenoh endpoint to connect to (repeatable)
+    #[arg(long)]
+    connect: Vec<String>,
+    /// a Zenoh JSON5 config that overrides the endpoint options
+    #[arg(long)]
+    zenoh_config: Option<std::path::PathBuf>,
+    /// policy and optimiser settings (TOML: [soft_grasp], [fixed])
+    #[arg(long)]
+    config: Option<std::path::PathBuf>,
+    /// soft-grasp or fixed
+    #[arg(long, default_value = "soft-grasp")]
+    policy: service::PolicyKind,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Benchmark CDEOLOC against DE/rand/1/bin on a standard test function.
+    OptimizeBench {
+        #[arg(long, value_enum)]
+        function: FunctionArg,
+        #[arg(long)]
+        dim: usize,
+        /// Objective evaluations per run.
+        #[arg(long)]
+        evals: u32,
+        /// Number of seeds (runs) per algorithm.
+        #[arg(long)]
+        seeds: u32,
+        /// Run one algorithm only (default: both).
+        #[arg(long, value_enum)]
+        algorithm: Option<AlgorithmArg>,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// Serves until SIGINT or SIGTERM.
+fn serve(cli: &Cli) -> anyhow::Result<()> {
+    if let Some(run) = &cli.run {
+        vsj_protocol::keys::validate_run(run).map_err(anyhow::Error::msg)?;
+    }
+    let settings = match &cli.config {
+        Some(path) => service::Settings::load(path)?,
+        None => service::Settings::default(),
+    };
+    let mut svc = service::Service::new(settings, cli.policy)?;
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let flag = stop.clone();
+    ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed))
+        .context("installing the signal handler")?;
+    let config = service::zenoh_config(&cli.listen, &cli.connect, cli.zenoh_config.as_deref())?;
+    let session = zenoh::Wait::wait(zenoh::open(config))
+        .map_err(|e| anyhow::anyhow!("opening the Zenoh session: {e}"))?;
+    service::serve(&session, &mut svc, cli.run.as_deref(), stop)?;
+    // The queryable and the token are undeclared; closing the session can wait on a stuck peer for
+    // its internal timeout, so leave without it.
+    std::process::exit(0)
+}
+
+fn main() -> anyhow::Result<()> {
+    let cli = Cli::parse();
+    let Some(Command::OptimizeBench {
+        function,
+        dim,
+        evals,
+        seeds,
+        algorithm,
+        json,
+    }) = cli.command
+    else {
+        return serve(&cli);
+    };
+    let request = BenchRequest {
+        function,
+        dim,
+        evals,
+        seeds,
+        algorithm,
+    };
+    let output = bench_cli::run(&request).context("optimize-bench")?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&output)?);
+    } else {
+        print!("{}", bench_cli::table(&output));
+    }
+    Ok(())
 }

@@ -7,7 +7,12 @@
 use serde::{Deserialize, Serialize};
 
 /// Samples whose time lies in `[from, to]`, with a tolerance of 1e-9 s for accumulated float times.
-fn window<'a>(t: &'a [f64], values: &'a [f64], from: f64, to: f64) -> impl Iterator<Item = f64> + 'a {
+fn window<'a>(
+    t: &'a [f64],
+    values: &'a [f64],
+    from: f64,
+    to: f64,
+) -> impl Iterator<Item = f64> + 'a {
     const SLACK: f64 = 1e-9;
     t.iter()
         .zip(values)
@@ -22,9 +27,10 @@ pub fn peak_abs_from(t: &[f64], omega: &[f64], t0: f64) -> f64 {
 
 /// `base_rate_p2p`: max - min of `values` over samples in `[from, to]`. 0 if there are none.
 pub fn peak_to_peak(t: &[f64], values: &[f64], from: f64, to: f64) -> f64 {
-    let (lo, hi) = window(t, values, from, to).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-        (lo.min(v), hi.max(v))
-    });
+    let (lo, hi) = window(t, values, from, to)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
     if lo <= hi {
         hi - lo
     } else {
@@ -157,7 +163,10 @@ mod tests {
         // 5 s at 1 ms, 2 Hz sine of amplitude 3 plus offset 1: whole periods in every window.
         let t = grid(5000, 0.001);
         let a = 3.0;
-        let s: Vec<f64> = t.iter().map(|&t| 1.0 + a * (2.0 * PI * 2.0 * t).sin()).collect();
+        let s: Vec<f64> = t
+            .iter()
+            .map(|&t| 1.0 + a * (2.0 * PI * 2.0 * t).sin())
+            .collect();
         assert!((peak_to_peak(&t, &s, 2.1, 5.0) - 2.0 * a).abs() < 1e-3);
         // Population std of a sine sampled over whole periods: a / sqrt(2) (the closed window adds one sample).
         assert!((std_dev(&t, &s, 4.0, 5.0) - a / 2f64.sqrt()).abs() < 2e-3);
@@ -197,7 +206,11 @@ mod tests {
         for j in 0..=500 {
             let t = j as f64 * 0.01;
             // A spike inside the impact window is in peak_base_rate but not in base_rate_p2p.
-            let omega = if (200..210).contains(&j) { 9.0 } else { 0.1 * (t * 7.0).sin() };
+            let omega = if (200..210).contains(&j) {
+                9.0
+            } else {
+                0.1 * (t * 7.0).sin()
+            };
             traj.push(t, omega, &[0.5, -0.5], &[3000.0, 3000.0 - j as f64]);
         }
         let m = Metrics::compute(&traj, 2.0, 0.1);

@@ -27,9 +27,20 @@ fn instantiate() -> fmi2Component {
     };
     let guid = std::ffi::CString::new(GUID).unwrap();
     unsafe {
-        let c = fmi2Instantiate(c"bench".as_ptr(), fmi2Type_fmi2CoSimulation, guid.as_ptr(), std::ptr::null(), &functions, 0, 0);
+        let c = fmi2Instantiate(
+            c"bench".as_ptr(),
+            fmi2Type_fmi2CoSimulation,
+            guid.as_ptr(),
+            std::ptr::null(),
+            &functions,
+            0,
+            0,
+        );
         assert!(!c.is_null());
-        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 1, 5.0), fmi2Status_fmi2OK);
+        assert_eq!(
+            fmi2SetupExperiment(c, 0, 0.0, 0.0, 1, 5.0),
+            fmi2Status_fmi2OK
+        );
         assert_eq!(fmi2EnterInitializationMode(c), fmi2Status_fmi2OK);
         assert_eq!(fmi2ExitInitializationMode(c), fmi2Status_fmi2OK);
         c
@@ -37,14 +48,21 @@ fn instantiate() -> fmi2Component {
 }
 
 fn output_refs() -> Vec<u32> {
-    VARIABLES.iter().filter(|v| v.causality == Causality::Output && v.name != "contact").map(|v| v.vr).collect()
+    VARIABLES
+        .iter()
+        .filter(|v| v.causality == Causality::Output && v.name != "contact")
+        .map(|v| v.vr)
+        .collect()
 }
 
 /// The master's loop: read every output, step.
 fn run(c: fmi2Component, from: usize, to: usize, refs: &[u32], values: &mut [f64]) {
     for k in from..to {
         unsafe {
-            assert_eq!(fmi2GetReal(c, refs.as_ptr(), refs.len(), values.as_mut_ptr()), fmi2Status_fmi2OK);
+            assert_eq!(
+                fmi2GetReal(c, refs.as_ptr(), refs.len(), values.as_mut_ptr()),
+                fmi2Status_fmi2OK
+            );
             assert_eq!(fmi2DoStep(c, k as f64 * 0.01, 0.01, 1), fmi2Status_fmi2OK);
         }
     }

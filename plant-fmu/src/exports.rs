@@ -47,11 +47,17 @@ fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
 /// Reference-FMUs, an error leaves the instance Terminated.
 fn run(c: fmi2Component, call: Call, body: impl FnOnce(&mut Instance) -> Outcome) -> fmi2Status {
     // SAFETY: the master passes the component it got from fmi2Instantiate (or null).
-    let Some(inst) = (unsafe { instance(c) }) else { return ERROR };
+    let Some(inst) = (unsafe { instance(c) }) else {
+        return ERROR;
+    };
     if !call.is_allowed_in(inst.state) {
         inst.log(
             Severity::Error,
-            &format!("{}: Illegal call sequence (the instance is in state {:?})", call.name(), inst.state),
+            &format!(
+                "{}: Illegal call sequence (the instance is in state {:?})",
+                call.name(),
+                inst.state
+            ),
         );
         inst.state = State::Terminated;
         return ERROR;
@@ -67,7 +73,10 @@ fn run(c: fmi2Component, call: Call, body: impl FnOnce(&mut Instance) -> Outcome
             severity.status()
         }
         Err(panic) => {
-            inst.log(Severity::Error, &format!("{}: internal error: {}", call.name(), panic_text(&*panic)));
+            inst.log(
+                Severity::Error,
+                &format!("{}: internal error: {}", call.name(), panic_text(&*panic)),
+            );
             inst.state = State::Terminated;
             ERROR
         }
@@ -129,7 +138,9 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
         let raw = unsafe { slice(categories, nCategories, "categories") }?;
         let names: Vec<Option<String>> = raw
             .iter()
-            .map(|&p| (!p.is_null()).then(|| unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()))
+            .map(|&p| {
+                (!p.is_null()).then(|| unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned())
+            })
             .collect();
         inst.set_debug_logging(loggingOn != 0, &names)
     })
@@ -150,20 +161,38 @@ pub unsafe extern "C" fn fmi2Instantiate(
         let functions = unsafe { functions.as_ref() }?;
         functions.logger?;
         let name = (!instanceName.is_null())
-            .then(|| unsafe { CStr::from_ptr(instanceName) }.to_string_lossy().into_owned())
+            .then(|| {
+                unsafe { CStr::from_ptr(instanceName) }
+                    .to_string_lossy()
+                    .into_owned()
+            })
             .unwrap_or_default();
-        let logger = Logger::new(functions.logger, functions.componentEnvironment, if name.is_empty() { "?" } else { &name });
+        let logger = Logger::new(
+            functions.logger,
+            functions.componentEnvironment,
+            if name.is_empty() { "?" } else { &name },
+        );
         let refuse = |message: &str| {
-            logger.log(Severity::Error, "logStatusError", &format!("fmi2Instantiate: {message}"));
+            logger.log(
+                Severity::Error,
+                "logStatusError",
+                &format!("fmi2Instantiate: {message}"),
+            );
             None
         };
         if name.is_empty() {
             return refuse("missing instance name");
         }
         if fmuType != fmi2Type_fmi2CoSimulation {
-            return refuse("this FMU supports Co-Simulation only (fmuType must be fmi2CoSimulation)");
+            return refuse(
+                "this FMU supports Co-Simulation only (fmuType must be fmi2CoSimulation)",
+            );
         }
-        let guid = (!fmuGUID.is_null()).then(|| unsafe { CStr::from_ptr(fmuGUID) }.to_string_lossy().into_owned());
+        let guid = (!fmuGUID.is_null()).then(|| {
+            unsafe { CStr::from_ptr(fmuGUID) }
+                .to_string_lossy()
+                .into_owned()
+        });
         if guid.as_deref() != Some(GUID) {
             return refuse(&format!("wrong GUID {guid:?}, expected {GUID}"));
         }
@@ -177,7 +206,9 @@ pub unsafe extern "C" fn fmi2Instantiate(
 pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
     let _ = catch_unwind(|| {
         // SAFETY: see `instance`.
-        let Some(inst) = (unsafe { instance(c) }) else { return };
+        let Some(inst) = (unsafe { instance(c) }) else {
+            return;
+        };
         if !Call::FreeInstance.is_allowed_in(inst.state) {
             inst.log(Severity::Error, "fmi2FreeInstance: Illegal call sequence");
             return;
@@ -207,12 +238,20 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
-    run(c, Call::EnterInitializationMode, Instance::enter_initialization_mode)
+    run(
+        c,
+        Call::EnterInitializationMode,
+        Instance::enter_initialization_mode,
+    )
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
-    run(c, Call::ExitInitializationMode, Instance::exit_initialization_mode)
+    run(
+        c,
+        Call::ExitInitializationMode,
+        Instance::exit_initialization_mode,
+    )
 }
 
 #[no_mangle]
@@ -286,7 +325,9 @@ pub unsafe extern "C" fn fmi2GetString(
         let vrs = unsafe { slice(vr, nvr, "vr") }?;
         unsafe { slice_mut(value, nvr, "value") }?;
         match vrs.first() {
-            Some(vr) => Err(Refusal::error(format!("value reference {vr} is not a String variable (this FMU has none)"))),
+            Some(vr) => Err(Refusal::error(format!(
+                "value reference {vr} is not a String variable (this FMU has none)"
+            ))),
             None => Ok(()),
         }
     })
@@ -346,7 +387,9 @@ pub unsafe extern "C" fn fmi2SetString(
         let vrs = unsafe { slice(vr, nvr, "vr") }?;
         unsafe { slice(value, nvr, "value") }?;
         match vrs.first() {
-            Some(vr) => Err(Refusal::error(format!("value reference {vr} is not a String variable (this FMU has none)"))),
+            Some(vr) => Err(Refusal::error(format!(
+                "value reference {vr} is not a String variable (this FMU has none)"
+            ))),
             None => Ok(()),
         }
     })
@@ -361,7 +404,9 @@ unsafe fn saved<'a>(state: fmi2FMUstate) -> Outcome<&'a mut SavedState> {
     let s = unsafe { (state as *mut SavedState).as_mut() }
         .ok_or_else(|| Refusal::error("argument FMUstate must not be NULL"))?;
     if s.magic != STATE_MAGIC {
-        return Err(Refusal::error("FMUstate was not created by this FMU, or was freed"));
+        return Err(Refusal::error(
+            "FMUstate was not created by this FMU, or was freed",
+        ));
     }
     Ok(s)
 }
@@ -371,12 +416,18 @@ fn store(slot: &mut fmi2FMUstate, record: StateRecord) {
     if let Ok(existing) = unsafe { saved(*slot) } {
         existing.record = record;
     } else {
-        *slot = Box::into_raw(Box::new(SavedState { magic: STATE_MAGIC, record })) as fmi2FMUstate;
+        *slot = Box::into_raw(Box::new(SavedState {
+            magic: STATE_MAGIC,
+            record,
+        })) as fmi2FMUstate;
     }
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
+pub unsafe extern "C" fn fmi2GetFMUstate(
+    c: fmi2Component,
+    FMUstate: *mut fmi2FMUstate,
+) -> fmi2Status {
     run(c, Call::GetFmuState, |inst| {
         let slot = out_ptr(FMUstate, "FMUstate")?;
         store(slot, inst.record());
@@ -393,7 +444,10 @@ pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstat
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
+pub unsafe extern "C" fn fmi2FreeFMUstate(
+    c: fmi2Component,
+    FMUstate: *mut fmi2FMUstate,
+) -> fmi2Status {
     run(c, Call::FreeFmuState, |_| {
         let slot = out_ptr(FMUstate, "FMUstate")?;
         if slot.is_null() {
@@ -471,7 +525,9 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     _dvUnknown: *mut fmi2Real,
 ) -> fmi2Status {
     run(c, Call::GetDirectionalDerivative, |_| {
-        Err(Refusal::error("directional derivatives are not provided (providesDirectionalDerivative=false)"))
+        Err(Refusal::error(
+            "directional derivatives are not provided (providesDirectionalDerivative=false)",
+        ))
     })
 }
 
@@ -487,7 +543,9 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     _value: *const fmi2Real,
 ) -> fmi2Status {
     run(c, Call::SetRealInputDerivatives, |_| {
-        Err(Refusal::error("inputs cannot be interpolated (canInterpolateInputs=false)"))
+        Err(Refusal::error(
+            "inputs cannot be interpolated (canInterpolateInputs=false)",
+        ))
     })
 }
 
@@ -500,7 +558,9 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
     _value: *mut fmi2Real,
 ) -> fmi2Status {
     run(c, Call::GetRealOutputDerivatives, |_| {
-        Err(Refusal::error("output derivatives are not provided (maxOutputDerivativeOrder=0)"))
+        Err(Refusal::error(
+            "output derivatives are not provided (maxOutputDerivativeOrder=0)",
+        ))
     })
 }
 
@@ -511,12 +571,16 @@ pub unsafe extern "C" fn fmi2DoStep(
     communicationStepSize: fmi2Real,
     _noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
 ) -> fmi2Status {
-    run(c, Call::DoStep, |inst| inst.do_step(currentCommunicationPoint, communicationStepSize))
+    run(c, Call::DoStep, |inst| {
+        inst.do_step(currentCommunicationPoint, communicationStepSize)
+    })
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
-    run(c, Call::CancelStep, |_| Err(Refusal::error("no asynchronous step is in progress")))
+    run(c, Call::CancelStep, |_| {
+        Err(Refusal::error("no asynchronous step is in progress"))
+    })
 }
 
 fn status_kind_name(s: fmi2StatusKind) -> String {
@@ -537,12 +601,20 @@ fn not_available(s: fmi2StatusKind) -> Outcome {
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetStatus(c: fmi2Component, s: fmi2StatusKind, _value: *mut fmi2Status) -> fmi2Status {
+pub unsafe extern "C" fn fmi2GetStatus(
+    c: fmi2Component,
+    s: fmi2StatusKind,
+    _value: *mut fmi2Status,
+) -> fmi2Status {
     run(c, Call::GetStatus, |_| not_available(s))
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetRealStatus(c: fmi2Component, s: fmi2StatusKind, value: *mut fmi2Real) -> fmi2Status {
+pub unsafe extern "C" fn fmi2GetRealStatus(
+    c: fmi2Component,
+    s: fmi2StatusKind,
+    value: *mut fmi2Real,
+) -> fmi2Status {
     run(c, Call::GetRealStatus, |inst| {
         if s != fmi2StatusKind_fmi2LastSuccessfulTime {
             return not_available(s);

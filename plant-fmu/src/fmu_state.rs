@@ -33,7 +33,10 @@ const BINCODE: bincode::config::Configuration<
     bincode::config::LittleEndian,
     bincode::config::Fixint,
     bincode::config::Limit<PAYLOAD_LIMIT>,
-> = bincode::config::standard().with_fixed_int_encoding().with_little_endian().with_limit::<PAYLOAD_LIMIT>();
+> = bincode::config::standard()
+    .with_fixed_int_encoding()
+    .with_little_endian()
+    .with_limit::<PAYLOAD_LIMIT>();
 
 pub fn serialize(record: &StateRecord) -> Result<Vec<u8>, String> {
     let payload = bincode::serde::encode_to_vec(record, BINCODE).map_err(|e| e.to_string())?;
@@ -58,17 +61,24 @@ impl<'a> Reader<'a> {
     fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], String> {
         let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len());
         let Some(end) = end else {
-            return Err(format!("truncated state: {what} runs past the end of the {}-byte buffer", self.bytes.len()));
+            return Err(format!(
+                "truncated state: {what} runs past the end of the {}-byte buffer",
+                self.bytes.len()
+            ));
         };
         let s = &self.bytes[self.at..end];
         self.at = end;
         Ok(s)
     }
     fn u32(&mut self, what: &str) -> Result<u32, String> {
-        Ok(u32::from_le_bytes(self.take(4, what)?.try_into().expect("4 bytes")))
+        Ok(u32::from_le_bytes(
+            self.take(4, what)?.try_into().expect("4 bytes"),
+        ))
     }
     fn u64(&mut self, what: &str) -> Result<u64, String> {
-        Ok(u64::from_le_bytes(self.take(8, what)?.try_into().expect("8 bytes")))
+        Ok(u64::from_le_bytes(
+            self.take(8, what)?.try_into().expect("8 bytes"),
+        ))
     }
 }
 
@@ -79,16 +89,23 @@ pub fn deserialize(bytes: &[u8]) -> Result<StateRecord, String> {
     }
     let version = r.u32("format version")?;
     if version != FORMAT_VERSION {
-        return Err(format!("state format version {version} is not supported (expected {FORMAT_VERSION})"));
+        return Err(format!(
+            "state format version {version} is not supported (expected {FORMAT_VERSION})"
+        ));
     }
     let guid_len = r.u32("GUID length")? as usize;
     let guid = r.take(guid_len, "GUID")?;
     if guid != GUID.as_bytes() {
-        return Err(format!("state belongs to another model (GUID {})", String::from_utf8_lossy(guid)));
+        return Err(format!(
+            "state belongs to another model (GUID {})",
+            String::from_utf8_lossy(guid)
+        ));
     }
     let payload_len = r.u64("payload length")?;
     if payload_len > PAYLOAD_LIMIT as u64 {
-        return Err(format!("state payload of {payload_len} bytes exceeds the {PAYLOAD_LIMIT}-byte limit"));
+        return Err(format!(
+            "state payload of {payload_len} bytes exceeds the {PAYLOAD_LIMIT}-byte limit"
+        ));
     }
     let payload = r.take(payload_len as usize, "payload")?;
     let body_end = r.at;
@@ -99,8 +116,8 @@ pub fn deserialize(bytes: &[u8]) -> Result<StateRecord, String> {
     if crc32fast::hash(&bytes[..body_end]) != crc {
         return Err("state checksum mismatch: the buffer is corrupt".into());
     }
-    let (record, used): (StateRecord, usize) =
-        bincode::serde::decode_from_slice(payload, BINCODE).map_err(|e| format!("state payload is malformed: {e}"))?;
+    let (record, used): (StateRecord, usize) = bincode::serde::decode_from_slice(payload, BINCODE)
+        .map_err(|e| format!("state payload is malformed: {e}"))?;
     if used != payload.len() {
         return Err("state payload has trailing bytes".into());
     }
@@ -136,7 +153,10 @@ mod tests {
             for bit in [0x01u8, 0x80] {
                 let mut corrupt = bytes.clone();
                 corrupt[i] ^= bit;
-                assert!(deserialize(&corrupt).is_err(), "flip at byte {i} went undetected");
+                assert!(
+                    deserialize(&corrupt).is_err(),
+                    "flip at byte {i} went undetected"
+                );
             }
         }
     }

@@ -17,10 +17,16 @@ pub struct Refusal {
 
 impl Refusal {
     pub fn error(message: impl Into<String>) -> Self {
-        Self { severity: Severity::Error, message: message.into() }
+        Self {
+            severity: Severity::Error,
+            message: message.into(),
+        }
     }
     pub fn discard(message: impl Into<String>) -> Self {
-        Self { severity: Severity::Discard, message: message.into() }
+        Self {
+            severity: Severity::Discard,
+            message: message.into(),
+        }
     }
 }
 
@@ -80,7 +86,11 @@ impl Instance {
     pub fn set_debug_logging(&mut self, on: bool, categories: &[Option<String>]) -> Outcome {
         for (i, c) in categories.iter().enumerate() {
             match c.as_deref() {
-                None => return Err(Refusal::error(format!("log category [{i}] must not be NULL"))),
+                None => {
+                    return Err(Refusal::error(format!(
+                        "log category [{i}] must not be NULL"
+                    )))
+                }
                 Some("logEvents") | Some("logStatusError") => {}
                 Some(other) => {
                     return Err(Refusal::error(format!(
@@ -98,11 +108,15 @@ impl Instance {
 
     pub fn setup_experiment(&mut self, start: f64, stop: Option<f64>) -> Outcome {
         if !start.is_finite() {
-            return Err(Refusal::error(format!("start time must be finite, got {start}")));
+            return Err(Refusal::error(format!(
+                "start time must be finite, got {start}"
+            )));
         }
         if let Some(stop) = stop {
             if stop.is_nan() || stop < start {
-                return Err(Refusal::error(format!("stop time {stop} must not lie before start time {start}")));
+                return Err(Refusal::error(format!(
+                    "stop time {stop} must not lie before start time {start}"
+                )));
             }
         }
         self.start_time = start;
@@ -122,7 +136,10 @@ impl Instance {
         self.outputs = Some(plant.outputs());
         self.plant = Some(plant);
         self.state = State::StepComplete;
-        self.log(Severity::Ok, &format!("initialized at t = {}", self.start_time));
+        self.log(
+            Severity::Ok,
+            &format!("initialized at t = {}", self.start_time),
+        );
         Ok(())
     }
 
@@ -132,14 +149,18 @@ impl Instance {
     }
 
     pub fn reset(&mut self) -> Outcome {
-        let logger = std::mem::replace(&mut self.logger, Logger::new(None, std::ptr::null_mut(), ""));
+        let logger = std::mem::replace(
+            &mut self.logger,
+            Logger::new(None, std::ptr::null_mut(), ""),
+        );
         let fresh = Instance::new(&self.name, logger, self.log_events);
         *self = fresh;
         Ok(())
     }
 
     fn variable(vr: u32, kind: Kind) -> Outcome<&'static Variable> {
-        let v = lookup(vr).ok_or_else(|| Refusal::error(format!("unknown value reference {vr}")))?;
+        let v =
+            lookup(vr).ok_or_else(|| Refusal::error(format!("unknown value reference {vr}")))?;
         if v.kind != kind {
             return Err(Refusal::error(format!(
                 "value reference {vr} ({}) is a {:?} variable, not {kind:?}",
@@ -205,7 +226,10 @@ impl Instance {
     /// Checks that `v` may be written now.
     fn writable(&self, v: &Variable) -> Outcome {
         match v.causality {
-            Causality::Output => Err(Refusal::error(format!("{} is an output and cannot be set", v.name))),
+            Causality::Output => Err(Refusal::error(format!(
+                "{} is an output and cannot be set",
+                v.name
+            ))),
             Causality::Parameter
                 if !matches!(self.state, State::Instantiated | State::InitializationMode) =>
             {
@@ -269,8 +293,9 @@ impl Instance {
             self.writable(v)?;
             match v.slot {
                 Slot::Input(i) => {
-                    *i.boolean_mut(&mut inputs)
-                        .ok_or_else(|| Refusal::error(format!("{} has no Boolean value", v.name)))? = *value
+                    *i.boolean_mut(&mut inputs).ok_or_else(|| {
+                        Refusal::error(format!("{} has no Boolean value", v.name))
+                    })? = *value
                 }
                 _ => return Err(Refusal::error(format!("{} has no Boolean value", v.name))),
             }
@@ -280,9 +305,14 @@ impl Instance {
     }
 
     pub fn do_step(&mut self, t: f64, h: f64) -> Outcome {
-        let plant = self.plant.as_mut().ok_or_else(|| Refusal::error("not initialized"))?;
+        let plant = self
+            .plant
+            .as_mut()
+            .ok_or_else(|| Refusal::error("not initialized"))?;
         if !(h > 0.0 && h.is_finite()) {
-            return Err(Refusal::error(format!("communication step size must be > 0, got {h}")));
+            return Err(Refusal::error(format!(
+                "communication step size must be > 0, got {h}"
+            )));
         }
         if !t.is_finite() || !is_close(t, plant.time()) {
             return Err(Refusal::error(format!(
@@ -299,9 +329,9 @@ impl Instance {
         }
         plant.inputs_mut().clone_from(&self.inputs);
         plant.set_time(t);
-        plant
-            .advance(h)
-            .map_err(|e| Refusal::error(format!("the step from t = {t} with h = {h} failed: {e}")))?;
+        plant.advance(h).map_err(|e| {
+            Refusal::error(format!("the step from t = {t} with h = {h} failed: {e}"))
+        })?;
         let outputs = self.outputs.get_or_insert_with(Outputs::default);
         plant.outputs_into(outputs);
         Ok(())
@@ -330,24 +360,42 @@ impl Instance {
 
     /// fmi2SetFMUstate: validates the record completely before touching the instance.
     pub fn restore(&mut self, record: &StateRecord) -> Outcome {
-        record.params.validate().map_err(|e| Refusal::error(format!("saved state has invalid parameters: {e}")))?;
-        if record.inputs.first_non_finite().is_some() || record.inputs.tau_d.len() != record.params.n() {
+        record
+            .params
+            .validate()
+            .map_err(|e| Refusal::error(format!("saved state has invalid parameters: {e}")))?;
+        if record.inputs.first_non_finite().is_some()
+            || record.inputs.tau_d.len() != record.params.n()
+        {
             return Err(Refusal::error("saved state has invalid inputs"));
         }
         if record.params.n() != self.params.n() {
-            return Err(Refusal::error("saved state has a different number of joints"));
+            return Err(Refusal::error(
+                "saved state has a different number of joints",
+            ));
         }
         if matches!(record.machine, State::StartAndEnd | State::StepInProgress) {
-            return Err(Refusal::error(format!("saved state is in state {:?}, which cannot be restored", record.machine)));
+            return Err(Refusal::error(format!(
+                "saved state is in state {:?}, which cannot be restored",
+                record.machine
+            )));
         }
         let plant = match &record.plant {
             Some(s) => Some(
-                Plant::restore(s.clone()).map_err(|e| Refusal::error(format!("saved plant state is invalid: {e}")))?,
+                Plant::restore(s.clone())
+                    .map_err(|e| Refusal::error(format!("saved plant state is invalid: {e}")))?,
             ),
             None => None,
         };
-        if plant.is_none() && !matches!(record.machine, State::Instantiated | State::InitializationMode | State::Terminated) {
-            return Err(Refusal::error("saved state lacks the plant state its machine state needs"));
+        if plant.is_none()
+            && !matches!(
+                record.machine,
+                State::Instantiated | State::InitializationMode | State::Terminated
+            )
+        {
+            return Err(Refusal::error(
+                "saved state lacks the plant state its machine state needs",
+            ));
         }
         self.state = record.machine;
         self.params = record.params.clone();

@@ -36,12 +36,22 @@ fn c_text(text: &str) -> CString {
 }
 
 impl Logger {
-    pub fn new(callback: fmi2CallbackLogger, environment: fmi2ComponentEnvironment, name: &str) -> Self {
-        Self { callback, environment, instance_name: c_text(name) }
+    pub fn new(
+        callback: fmi2CallbackLogger,
+        environment: fmi2ComponentEnvironment,
+        name: &str,
+    ) -> Self {
+        Self {
+            callback,
+            environment,
+            instance_name: c_text(name),
+        }
     }
 
     pub fn log(&self, severity: Severity, category: &str, message: &str) {
-        let Some(callback) = self.callback else { return };
+        let Some(callback) = self.callback else {
+            return;
+        };
         let category = c_text(category);
         let message = c_text(message);
         // SAFETY: the master gave us this callback and environment at instantiation; every

@@ -74,9 +74,21 @@ const ANY_BUT_START: u32 = mask(&[
     StepCanceled,
     Terminated,
 ]);
-const FREE: u32 =
-    mask(&[Instantiated, InitializationMode, StepComplete, StepFailed, StepCanceled, Terminated]);
-const GET: u32 = mask(&[InitializationMode, StepComplete, StepFailed, StepCanceled, Terminated]);
+const FREE: u32 = mask(&[
+    Instantiated,
+    InitializationMode,
+    StepComplete,
+    StepFailed,
+    StepCanceled,
+    Terminated,
+]);
+const GET: u32 = mask(&[
+    InitializationMode,
+    StepComplete,
+    StepFailed,
+    StepCanceled,
+    Terminated,
+]);
 const STATUS: u32 = mask(&[StepComplete, StepInProgress, StepFailed, Terminated]);
 
 impl Call {
@@ -100,8 +112,12 @@ impl Call {
             | Call::SerializeFmuState
             | Call::DeSerializeFmuState => FREE,
             Call::GetDirectionalDerivative => GET,
-            Call::SetRealInputDerivatives => mask(&[Instantiated, InitializationMode, StepComplete]),
-            Call::GetRealOutputDerivatives => mask(&[StepComplete, StepFailed, StepCanceled, Terminated]),
+            Call::SetRealInputDerivatives => {
+                mask(&[Instantiated, InitializationMode, StepComplete])
+            }
+            Call::GetRealOutputDerivatives => {
+                mask(&[StepComplete, StepFailed, StepCanceled, Terminated])
+            }
             Call::DoStep => StepComplete as u32,
             Call::CancelStep => StepInProgress as u32,
             Call::GetStatus
@@ -165,7 +181,10 @@ mod tests {
         assert!(!Call::DoStep.is_allowed_in(InitializationMode));
         assert!(Call::DoStep.is_allowed_in(StepComplete));
         assert!(!Call::DoStep.is_allowed_in(Terminated));
-        assert!(!Call::Terminate.is_allowed_in(Instantiated), "OMSimulator calls this; it must fail");
+        assert!(
+            !Call::Terminate.is_allowed_in(Instantiated),
+            "OMSimulator calls this; it must fail"
+        );
         assert!(!Call::GetReal.is_allowed_in(Instantiated));
         assert!(Call::GetReal.is_allowed_in(Terminated));
         assert!(Call::Reset.is_allowed_in(Terminated));

@@ -261,9 +261,19 @@ mod tests {
     fn every_slot_has_a_value_of_its_kind() {
         let p = Params::default();
         let u = Inputs::start(2);
-        let o = Outputs { q: vec![0.0; 2], qd: vec![0.0; 2], theta_d: vec![0.0; 2], theta_d_dot: vec![0.0; 2],
-            theta_r: vec![0.0; 2], theta_r_dot: vec![0.0; 2], k: vec![0.0; 2], deflection: vec![0.0; 2],
-            tau_spring: vec![0.0; 2], tau_resist: vec![0.0; 2], ..Outputs::default() };
+        let o = Outputs {
+            q: vec![0.0; 2],
+            qd: vec![0.0; 2],
+            theta_d: vec![0.0; 2],
+            theta_d_dot: vec![0.0; 2],
+            theta_r: vec![0.0; 2],
+            theta_r_dot: vec![0.0; 2],
+            k: vec![0.0; 2],
+            deflection: vec![0.0; 2],
+            tau_spring: vec![0.0; 2],
+            tau_resist: vec![0.0; 2],
+            ..Outputs::default()
+        };
         for v in VARIABLES {
             let ok = match (v.kind, v.slot) {
                 (Kind::Real, Slot::Param(s)) => s.real(&p).is_some(),

@@ -6,7 +6,11 @@ use vsj_dynamics::Params;
 use vsj_space_manipulator::variables::{Causality, Kind, Slot, Variability, GUID, VARIABLES};
 
 fn xml() -> String {
-    std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../modelDescription/modelDescription.xml")).unwrap()
+    std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../modelDescription/modelDescription.xml"
+    ))
+    .unwrap()
 }
 
 #[test]
@@ -16,10 +20,23 @@ fn header_and_capabilities() {
     let root = doc.root_element();
     assert_eq!(root.attribute("fmiVersion"), Some("2.0"));
     assert_eq!(root.attribute("guid"), Some(GUID));
-    assert_eq!(root.attribute("variableNamingConvention"), Some("structured"));
-    let cs = root.children().find(|n| n.has_tag_name("CoSimulation")).expect("CoSimulation element");
-    assert_eq!(cs.attribute("modelIdentifier"), Some("vsj_space_manipulator"));
-    for flag in ["canHandleVariableCommunicationStepSize", "canGetAndSetFMUstate", "canSerializeFMUstate"] {
+    assert_eq!(
+        root.attribute("variableNamingConvention"),
+        Some("structured")
+    );
+    let cs = root
+        .children()
+        .find(|n| n.has_tag_name("CoSimulation"))
+        .expect("CoSimulation element");
+    assert_eq!(
+        cs.attribute("modelIdentifier"),
+        Some("vsj_space_manipulator")
+    );
+    for flag in [
+        "canHandleVariableCommunicationStepSize",
+        "canGetAndSetFMUstate",
+        "canSerializeFMUstate",
+    ] {
         assert_eq!(cs.attribute(flag), Some("true"), "{flag}");
     }
     // The fmi crate's parser refuses these although FMI 2.0 allows them.
@@ -31,15 +48,29 @@ fn header_and_capabilities() {
 fn variables_match_the_rust_table() {
     let text = xml();
     let doc = Document::parse(&text).unwrap();
-    let units: Vec<&str> = doc.descendants().filter(|n| n.has_tag_name("Unit")).filter_map(|n| n.attribute("name")).collect();
-    let vars: Vec<_> = doc.descendants().filter(|n| n.has_tag_name("ScalarVariable")).collect();
+    let units: Vec<&str> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("Unit"))
+        .filter_map(|n| n.attribute("name"))
+        .collect();
+    let vars: Vec<_> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("ScalarVariable"))
+        .collect();
     assert_eq!(vars.len(), VARIABLES.len(), "variable count");
     let params = Params::default();
     let inputs = Inputs::start(2);
     for (node, row) in vars.iter().zip(VARIABLES) {
         let name = node.attribute("name").unwrap();
         assert_eq!(name, row.name);
-        assert_eq!(node.attribute("valueReference").unwrap().parse::<u32>().unwrap(), row.vr, "{name}");
+        assert_eq!(
+            node.attribute("valueReference")
+                .unwrap()
+                .parse::<u32>()
+                .unwrap(),
+            row.vr,
+            "{name}"
+        );
         let causality = match row.causality {
             Causality::Parameter => "parameter",
             Causality::Input => "input",
@@ -52,7 +83,10 @@ fn variables_match_the_rust_table() {
             Variability::Discrete => "discrete",
         };
         assert_eq!(node.attribute("variability"), Some(variability), "{name}");
-        assert!(node.attribute("description").is_some_and(|d| !d.is_empty()), "{name} needs a description");
+        assert!(
+            node.attribute("description").is_some_and(|d| !d.is_empty()),
+            "{name} needs a description"
+        );
         let typed = node.children().find(|n| n.is_element()).unwrap();
         let kind = match typed.tag_name().name() {
             "Real" => Kind::Real,
@@ -67,7 +101,9 @@ fn variables_match_the_rust_table() {
         }
         let start = typed.attribute("start");
         match (row.causality, row.slot) {
-            (Causality::Output, _) => assert_eq!(start, None, "{name}: calculated outputs have no start"),
+            (Causality::Output, _) => {
+                assert_eq!(start, None, "{name}: calculated outputs have no start")
+            }
             (_, Slot::Param(p)) => {
                 let expected = match row.kind {
                     Kind::Real => p.real(&params).unwrap(),
@@ -75,14 +111,25 @@ fn variables_match_the_rust_table() {
                     Kind::Boolean => unreachable!(),
                 };
                 let got: f64 = start.expect("parameters need a start").parse().unwrap();
-                assert_eq!(got, expected, "{name}: start value differs from Params::default()");
+                assert_eq!(
+                    got, expected,
+                    "{name}: start value differs from Params::default()"
+                );
                 assert_eq!(node.attribute("initial"), Some("exact"), "{name}");
             }
             (_, Slot::Input(i)) => {
                 let start = start.expect("inputs need a start");
                 match row.kind {
-                    Kind::Real => assert_eq!(start.parse::<f64>().unwrap(), i.real(&inputs).unwrap(), "{name}"),
-                    Kind::Boolean => assert_eq!(start == "true", *i.boolean_mut(&mut inputs.clone()).unwrap(), "{name}"),
+                    Kind::Real => assert_eq!(
+                        start.parse::<f64>().unwrap(),
+                        i.real(&inputs).unwrap(),
+                        "{name}"
+                    ),
+                    Kind::Boolean => assert_eq!(
+                        start == "true",
+                        *i.boolean_mut(&mut inputs.clone()).unwrap(),
+                        "{name}"
+                    ),
                     Kind::Integer => unreachable!(),
                 }
             }
@@ -96,19 +143,30 @@ fn model_structure_lists_every_output_without_feedthrough() {
     let text = xml();
     let doc = Document::parse(&text).unwrap();
     let index_of = |vr: usize| vr + 1;
-    let outputs: Vec<usize> =
-        VARIABLES.iter().filter(|v| v.causality == Causality::Output).map(|v| index_of(v.vr as usize)).collect();
+    let outputs: Vec<usize> = VARIABLES
+        .iter()
+        .filter(|v| v.causality == Causality::Output)
+        .map(|v| index_of(v.vr as usize))
+        .collect();
     let section = |tag: &str| -> Vec<(usize, String)> {
         let node = doc.descendants().find(|n| n.has_tag_name(tag)).unwrap();
         node.children()
             .filter(|n| n.has_tag_name("Unknown"))
-            .map(|n| (n.attribute("index").unwrap().parse().unwrap(), n.attribute("dependencies").unwrap_or("*").to_string()))
+            .map(|n| {
+                (
+                    n.attribute("index").unwrap().parse().unwrap(),
+                    n.attribute("dependencies").unwrap_or("*").to_string(),
+                )
+            })
             .collect()
     };
     let listed = section("Outputs");
     assert_eq!(listed.iter().map(|(i, _)| *i).collect::<Vec<_>>(), outputs);
     for (index, deps) in &listed {
-        assert_eq!(deps, "", "output {index}: no direct feedthrough, so no input dependencies");
+        assert_eq!(
+            deps, "",
+            "output {index}: no direct feedthrough, so no input dependencies"
+        );
     }
     let initial = section("InitialUnknowns");
     assert_eq!(initial.iter().map(|(i, _)| *i).collect::<Vec<_>>(), outputs);
@@ -116,7 +174,12 @@ fn model_structure_lists_every_output_without_feedthrough() {
         for d in deps.split_whitespace() {
             let d: usize = d.parse().unwrap();
             let row = &VARIABLES[d - 1];
-            assert_eq!(row.causality, Causality::Parameter, "initial unknown {index} depends on {}: not a parameter", row.name);
+            assert_eq!(
+                row.causality,
+                Causality::Parameter,
+                "initial unknown {index} depends on {}: not a parameter",
+                row.name
+            );
         }
     }
 }

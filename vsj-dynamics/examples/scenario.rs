@@ -12,16 +12,28 @@ fn run(params: &Params) -> (Vec<vsj_dynamics::Outputs>, f64, u64) {
         let _ = k;
         out.push(plant.outputs());
     }
-    (out, start.elapsed().as_secs_f64(), plant.stats().evaluations)
+    (
+        out,
+        start.elapsed().as_secs_f64(),
+        plant.stats().evaluations,
+    )
 }
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let mut params = Params::default();
-    if let Some(r) = args.get(1) { params.solver.rtol = r.parse().unwrap(); }
-    if let Some(h) = args.get(2) { params.solver.max_step = h.parse().unwrap(); }
-    if let Some(a) = args.get(4) { params.solver.atol = a.parse().unwrap(); }
-    if args.get(3).map(|s| s == "direct").unwrap_or(false) { params.stiffness_mode = StiffnessMode::Direct; }
+    if let Some(r) = args.get(1) {
+        params.solver.rtol = r.parse().unwrap();
+    }
+    if let Some(h) = args.get(2) {
+        params.solver.max_step = h.parse().unwrap();
+    }
+    if let Some(a) = args.get(4) {
+        params.solver.atol = a.parse().unwrap();
+    }
+    if args.get(3).map(|s| s == "direct").unwrap_or(false) {
+        params.stiffness_mode = StiffnessMode::Direct;
+    }
     let mut tight = params.clone();
     tight.solver.rtol = 1e-13;
     tight.solver.atol = 1e-15;
@@ -46,12 +58,24 @@ fn main() {
     let mut worst: f64 = 0.0;
     for (name, f) in &signals {
         let max = reference.iter().map(|o| f(o).abs()).fold(0.0, f64::max);
-        let err = reference.iter().zip(&out).map(|(a, b)| (f(a) - f(b)).abs()).fold(0.0, f64::max);
+        let err = reference
+            .iter()
+            .zip(&out)
+            .map(|(a, b)| (f(a) - f(b)).abs())
+            .fold(0.0, f64::max);
         let rel = if max > 0.0 { err / max } else { err };
         worst = worst.max(rel);
         println!("{name:>14}: max {max:.4e} err {err:.3e} rel {rel:.3e}");
     }
     let last = out.last().unwrap();
-    println!("P = ({:.12}, {:.12}), L = {:.3e}, E = {:.6}", last.momentum_px, last.momentum_py, last.momentum_l, last.energy);
-    println!("wall {:.3} ms, RTF {:.0}, evals {evals}, ns/eval {:.0}, worst rel {worst:.2e}", secs * 1e3, 5.0 / secs, secs * 1e9 / evals as f64);
+    println!(
+        "P = ({:.12}, {:.12}), L = {:.3e}, E = {:.6}",
+        last.momentum_px, last.momentum_py, last.momentum_l, last.energy
+    );
+    println!(
+        "wall {:.3} ms, RTF {:.0}, evals {evals}, ns/eval {:.0}, worst rel {worst:.2e}",
+        secs * 1e3,
+        5.0 / secs,
+        secs * 1e9 / evals as f64
+    );
 }

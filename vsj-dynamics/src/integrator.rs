@@ -124,7 +124,13 @@ impl Dopri5 {
 
     /// One DOPRI5 step of size `h` from `y` (with `k[0] = f(y)` already set) into `y_new`,
     /// filling `k[6] = f(y_new)`. Returns the scaled RMS error estimate.
-    fn attempt<S: OdeSystem>(&mut self, sys: &mut S, y: &[f64], h: f64, tol: Option<&Tolerance>) -> f64 {
+    fn attempt<S: OdeSystem>(
+        &mut self,
+        sys: &mut S,
+        y: &[f64],
+        h: f64,
+        tol: Option<&Tolerance>,
+    ) -> f64 {
         let dim = y.len();
         for s in 1..7 {
             let row = &STAGES[s];
@@ -153,7 +159,8 @@ impl Dopri5 {
                     + E5 * self.k[4][i]
                     + E6 * self.k[5][i]
                     + E7 * self.k[6][i]);
-            let scale = tol.atol + tol.rtol * y[i].abs().max(self.y_new[i].abs()).max(self.magnitude[i]);
+            let scale =
+                tol.atol + tol.rtol * y[i].abs().max(self.y_new[i].abs()).max(self.magnitude[i]);
             sum += (e / scale) * (e / scale);
         }
         (sum / dim as f64).sqrt()
@@ -178,7 +185,11 @@ impl Dopri5 {
         }
         sys.rhs(y, &mut self.k[0]);
         stats.evaluations += 1;
-        let mut h = if self.next_step > 0.0 { self.next_step } else { tol.max_step };
+        let mut h = if self.next_step > 0.0 {
+            self.next_step
+        } else {
+            tol.max_step
+        };
         let mut rejected_last = false;
         loop {
             h = h.min(tol.max_step);
@@ -206,7 +217,11 @@ impl Dopri5 {
                     *m = m.max(v.abs());
                 }
                 t = if last { t1 } else { t + h };
-                let mut factor = if err == 0.0 { 5.0 } else { (0.9 * err.powf(-0.2)).clamp(0.2, 5.0) };
+                let mut factor = if err == 0.0 {
+                    5.0
+                } else {
+                    (0.9 * err.powf(-0.2)).clamp(0.2, 5.0)
+                };
                 if rejected_last {
                     factor = factor.min(1.0);
                 }
@@ -251,7 +266,11 @@ impl Dopri5 {
             y.copy_from_slice(&self.y_new);
             sys.project(y);
         }
-        IntegrationStats { accepted: steps as u64, rejected: 0, evaluations: 7 * steps as u64 }
+        IntegrationStats {
+            accepted: steps as u64,
+            rejected: 0,
+            evaluations: 7 * steps as u64,
+        }
     }
 }
 
@@ -274,13 +293,17 @@ mod tests {
             assert!((s - c[i]).abs() < 1e-14, "row {i}");
         }
         // sum b_i a_ij c_j = 1/6, sum b_i c_i a_ij c_j = 1/8, sum b_i a_ij c_j^2 = 1/12
-        let bac: f64 = (0..7).map(|i| b[i] * (0..6).map(|j| STAGES[i][j] * c[j]).sum::<f64>()).sum();
+        let bac: f64 = (0..7)
+            .map(|i| b[i] * (0..6).map(|j| STAGES[i][j] * c[j]).sum::<f64>())
+            .sum();
         assert!((bac - 1.0 / 6.0).abs() < 1e-14);
-        let bcac: f64 =
-            (0..7).map(|i| b[i] * c[i] * (0..6).map(|j| STAGES[i][j] * c[j]).sum::<f64>()).sum();
+        let bcac: f64 = (0..7)
+            .map(|i| b[i] * c[i] * (0..6).map(|j| STAGES[i][j] * c[j]).sum::<f64>())
+            .sum();
         assert!((bcac - 1.0 / 8.0).abs() < 1e-14);
-        let bac2: f64 =
-            (0..7).map(|i| b[i] * (0..6).map(|j| STAGES[i][j] * c[j] * c[j]).sum::<f64>()).sum();
+        let bac2: f64 = (0..7)
+            .map(|i| b[i] * (0..6).map(|j| STAGES[i][j] * c[j] * c[j]).sum::<f64>())
+            .sum();
         assert!((bac2 - 1.0 / 12.0).abs() < 1e-14);
         // the embedded method is consistent: error weights sum to zero
         let e: f64 = ERROR_WEIGHTS.iter().sum();
@@ -299,8 +322,14 @@ mod tests {
     fn adaptive_meets_tolerance_on_harmonic_oscillator() {
         let mut y = [1.0, 0.0];
         let mut solver = Dopri5::new(2);
-        let tol = Tolerance { rtol: 1e-10, atol: 1e-12, max_step: 1.0 };
-        let stats = solver.integrate(&mut Oscillator, &mut y, 0.0, 10.0, &tol).unwrap();
+        let tol = Tolerance {
+            rtol: 1e-10,
+            atol: 1e-12,
+            max_step: 1.0,
+        };
+        let stats = solver
+            .integrate(&mut Oscillator, &mut y, 0.0, 10.0, &tol)
+            .unwrap();
         assert!((y[0] - 10f64.cos()).abs() < 1e-8, "{}", y[0]);
         assert!(stats.rejected < stats.accepted);
     }

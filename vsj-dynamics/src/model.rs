@@ -198,9 +198,9 @@ impl Model {
     pub fn joint_stiffness(&self, y: &[f64], drive: &Drive, k: &mut [f64], dk: &mut [f64]) {
         for i in 0..self.n() {
             (k[i], dk[i]) = match self.mode {
-                StiffnessMode::Motor => {
-                    self.stiffness_map.stiffness_and_slope(y[self.layout.theta_r(i)])
-                }
+                StiffnessMode::Motor => self
+                    .stiffness_map
+                    .stiffness_and_slope(y[self.layout.theta_r(i)]),
                 StiffnessMode::Direct => (drive.k_direct[i], 0.0),
             };
         }
@@ -326,7 +326,11 @@ impl Model {
             mcy += m * c[1];
         }
         let com = [mcx / mass, mcy / mass];
-        Momentum { px, py, l: l_origin - (com[0] * py - com[1] * px) }
+        Momentum {
+            px,
+            py,
+            l: l_origin - (com[0] * py - com[1] * px),
+        }
     }
 
     /// Total mechanical energy: bodies, rotor spin (`0.5 J thd^2` of each rotor alone) and springs.

@@ -130,7 +130,11 @@ pub struct SolverParams {
 
 impl Default for SolverParams {
     fn default() -> Self {
-        Self { max_step: 0.01, rtol: 3e-9, atol: 1e-10 }
+        Self {
+            max_step: 0.01,
+            rtol: 3e-9,
+            atol: 1e-10,
+        }
     }
 }
 
@@ -158,12 +162,48 @@ impl Params {
     /// SPEC.md's reference set, with every link and joint equal, for `n` links.
     pub fn reference(n: usize) -> Self {
         Self {
-            base: BaseParams { m: 100.0, j: 50.0 / 3.0, l0: 0.5 },
-            links: vec![LinkParams { m: 10.0, j: 5.0 / 6.0, a: 0.5, b: 0.5 }; n],
-            joints: vec![JointParams { n: 100.0, jd: 1e-4, phid: 1e-3, jr: 0.106, phir: 0.5 }; n],
-            vsj: VsjParams { l: 0.10, ks: 5.0e4, lead: 0.005, k_min: 500.0, k_max: 3000.0 },
-            impact: ImpactParams { t0: 2.0, duration: 0.1, fx: 30.0, fy: 40.0 },
-            init: InitParams { k: vec![3000.0; n], q: vec![0.0; n], base_theta: 0.0 },
+            base: BaseParams {
+                m: 100.0,
+                j: 50.0 / 3.0,
+                l0: 0.5,
+            },
+            links: vec![
+                LinkParams {
+                    m: 10.0,
+                    j: 5.0 / 6.0,
+                    a: 0.5,
+                    b: 0.5
+                };
+                n
+            ],
+            joints: vec![
+                JointParams {
+                    n: 100.0,
+                    jd: 1e-4,
+                    phid: 1e-3,
+                    jr: 0.106,
+                    phir: 0.5
+                };
+                n
+            ],
+            vsj: VsjParams {
+                l: 0.10,
+                ks: 5.0e4,
+                lead: 0.005,
+                k_min: 500.0,
+                k_max: 3000.0,
+            },
+            impact: ImpactParams {
+                t0: 2.0,
+                duration: 0.1,
+                fx: 30.0,
+                fy: 40.0,
+            },
+            init: InitParams {
+                k: vec![3000.0; n],
+                q: vec![0.0; n],
+                base_theta: 0.0,
+            },
             stiffness_mode: StiffnessMode::Motor,
             solver: SolverParams::default(),
         }
@@ -186,7 +226,11 @@ impl Params {
             ("init.q", self.init.q.len()),
         ] {
             if len != n {
-                return Err(ParamError::Length { name, expected: n, actual: len });
+                return Err(ParamError::Length {
+                    name,
+                    expected: n,
+                    actual: len,
+                });
             }
         }
         let mut checks: Vec<(String, f64, Bound)> = vec![
@@ -199,11 +243,23 @@ impl Params {
             ("vsj.k_min".into(), self.vsj.k_min, Bound::Positive),
             ("vsj.k_max".into(), self.vsj.k_max, Bound::Positive),
             ("impact.t0".into(), self.impact.t0, Bound::Finite),
-            ("impact.duration".into(), self.impact.duration, Bound::NonNegative),
+            (
+                "impact.duration".into(),
+                self.impact.duration,
+                Bound::NonNegative,
+            ),
             ("impact.Fx".into(), self.impact.fx, Bound::Finite),
             ("impact.Fy".into(), self.impact.fy, Bound::Finite),
-            ("init.base_theta".into(), self.init.base_theta, Bound::Finite),
-            ("solver.max_step".into(), self.solver.max_step, Bound::Positive),
+            (
+                "init.base_theta".into(),
+                self.init.base_theta,
+                Bound::Finite,
+            ),
+            (
+                "solver.max_step".into(),
+                self.solver.max_step,
+                Bound::Positive,
+            ),
             ("solver.rtol".into(), self.solver.rtol, Bound::Positive),
             ("solver.atol".into(), self.solver.atol, Bound::Positive),
         ];
@@ -231,7 +287,11 @@ impl Params {
                     Bound::NonNegative => value >= 0.0,
                 };
             if !ok {
-                return Err(ParamError::Invalid { name, value, requirement: bound.text() });
+                return Err(ParamError::Invalid {
+                    name,
+                    value,
+                    requirement: bound.text(),
+                });
             }
         }
         let v = &self.vsj;
@@ -278,9 +338,17 @@ pub enum ParamError {
     #[error("the manipulator needs at least one link")]
     NoLinks,
     #[error("{name} has {actual} entries, expected one per link ({expected})")]
-    Length { name: &'static str, expected: usize, actual: usize },
+    Length {
+        name: &'static str,
+        expected: usize,
+        actual: usize,
+    },
     #[error("{name} = {value} is invalid: it must be {requirement}")]
-    Invalid { name: String, value: f64, requirement: &'static str },
+    Invalid {
+        name: String,
+        value: f64,
+        requirement: &'static str,
+    },
     #[error("{0}")]
     Relation(String),
 }

@@ -47,7 +47,11 @@ impl Motion {
 
     /// Unit rotation about the point `p`.
     pub fn revolute_axis(p: [f64; 2]) -> Self {
-        Self { w: 1.0, vx: p[1], vy: -p[0] }
+        Self {
+            w: 1.0,
+            vx: p[1],
+            vy: -p[0],
+        }
     }
 
     /// Velocity of the body point `p` (linear part of the motion shifted to `p`).
@@ -57,12 +61,20 @@ impl Motion {
 
     /// `self x m`, the motion cross product.
     pub fn cross_motion(self, m: Motion) -> Motion {
-        Motion { w: 0.0, vx: m.w * self.vy - self.w * m.vy, vy: self.w * m.vx - m.w * self.vx }
+        Motion {
+            w: 0.0,
+            vx: m.w * self.vy - self.w * m.vy,
+            vy: self.w * m.vx - m.w * self.vx,
+        }
     }
 
     /// `self x* f`, the force cross product.
     pub fn cross_force(self, f: Force) -> Force {
-        Force { n: self.vx * f.fy - self.vy * f.fx, fx: -self.w * f.fy, fy: self.w * f.fx }
+        Force {
+            n: self.vx * f.fy - self.vy * f.fx,
+            fx: -self.w * f.fy,
+            fy: self.w * f.fx,
+        }
     }
 
     /// Power pairing `m . f`.
@@ -74,14 +86,23 @@ impl Motion {
 impl Force {
     /// The force `f` applied at the point `p`.
     pub fn at_point(p: [f64; 2], f: [f64; 2]) -> Self {
-        Self { n: p[0] * f[1] - p[1] * f[0], fx: f[0], fy: f[1] }
+        Self {
+            n: p[0] * f[1] - p[1] * f[0],
+            fx: f[0],
+            fy: f[1],
+        }
     }
 }
 
 impl Inertia {
     /// A body of mass `m` and inertia `j` (about its COM) with its COM at `c`.
     pub fn body(m: f64, j: f64, c: [f64; 2]) -> Self {
-        Self { m, mcx: m * c[0], mcy: m * c[1], jo: j + m * (c[0] * c[0] + c[1] * c[1]) }
+        Self {
+            m,
+            mcx: m * c[0],
+            mcy: m * c[1],
+            jo: j + m * (c[0] * c[0] + c[1] * c[1]),
+        }
     }
 }
 
@@ -99,28 +120,45 @@ impl Mul<Motion> for Inertia {
 impl Add for Inertia {
     type Output = Inertia;
     fn add(self, o: Inertia) -> Inertia {
-        Inertia { m: self.m + o.m, mcx: self.mcx + o.mcx, mcy: self.mcy + o.mcy, jo: self.jo + o.jo }
+        Inertia {
+            m: self.m + o.m,
+            mcx: self.mcx + o.mcx,
+            mcy: self.mcy + o.mcy,
+            jo: self.jo + o.jo,
+        }
     }
 }
 
 impl Add for Motion {
     type Output = Motion;
     fn add(self, o: Motion) -> Motion {
-        Motion { w: self.w + o.w, vx: self.vx + o.vx, vy: self.vy + o.vy }
+        Motion {
+            w: self.w + o.w,
+            vx: self.vx + o.vx,
+            vy: self.vy + o.vy,
+        }
     }
 }
 
 impl Mul<f64> for Motion {
     type Output = Motion;
     fn mul(self, s: f64) -> Motion {
-        Motion { w: self.w * s, vx: self.vx * s, vy: self.vy * s }
+        Motion {
+            w: self.w * s,
+            vx: self.vx * s,
+            vy: self.vy * s,
+        }
     }
 }
 
 impl Add for Force {
     type Output = Force;
     fn add(self, o: Force) -> Force {
-        Force { n: self.n + o.n, fx: self.fx + o.fx, fy: self.fy + o.fy }
+        Force {
+            n: self.n + o.n,
+            fx: self.fx + o.fx,
+            fy: self.fy + o.fy,
+        }
     }
 }
 
@@ -133,7 +171,11 @@ impl AddAssign for Force {
 impl Sub for Force {
     type Output = Force;
     fn sub(self, o: Force) -> Force {
-        Force { n: self.n - o.n, fx: self.fx - o.fx, fy: self.fy - o.fy }
+        Force {
+            n: self.n - o.n,
+            fx: self.fx - o.fx,
+            fy: self.fy - o.fy,
+        }
     }
 }
 
@@ -156,7 +198,11 @@ mod tests {
         // (v x m) . f = -m . (v x* f)
         let v = Motion::new(0.3, 1.2, -0.7);
         let m = Motion::new(-1.1, 0.4, 2.0);
-        let f = Force { n: 0.5, fx: -0.9, fy: 1.7 };
+        let f = Force {
+            n: 0.5,
+            fx: -0.9,
+            fy: 1.7,
+        };
         let lhs = v.cross_motion(m).dot(f);
         let rhs = -m.dot(v.cross_force(f));
         assert!((lhs - rhs).abs() < 1e-14);

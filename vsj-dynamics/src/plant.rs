@@ -3,9 +3,9 @@
 //! "Conventions"). No FMI here: `plant-fmu` wraps this.
 
 use crate::integrator::{Dopri5, IntegrationError, IntegrationStats, OdeSystem, Tolerance};
+use crate::kinematics::{body_velocities, forward_kinematics};
 use crate::model::{Drive, Model, Workspace};
 use crate::params::{ImpactParams, ParamError, Params, StiffnessMode};
-use crate::kinematics::{body_velocities, forward_kinematics};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -44,7 +44,11 @@ impl Inputs {
 
     /// The first non-finite input, by its FMU-style name.
     pub fn first_non_finite(&self) -> Option<String> {
-        let vectors = [("tau_d", &self.tau_d), ("tau_r", &self.tau_r), ("k_cmd", &self.k_cmd)];
+        let vectors = [
+            ("tau_d", &self.tau_d),
+            ("tau_r", &self.tau_r),
+            ("k_cmd", &self.k_cmd),
+        ];
         for (name, values) in vectors {
             if let Some(i) = values.iter().position(|v| !v.is_finite()) {
                 return Some(format!("{name}[{}]", i + 1));
@@ -97,7 +101,11 @@ pub enum StepError {
     #[error("input {0} is not finite")]
     NonFiniteInput(String),
     #[error("input vector {name} has {actual} entries, expected {expected}")]
-    InputLength { name: &'static str, expected: usize, actual: usize },
+    InputLength {
+        name: &'static str,
+        expected: usize,
+        actual: usize,
+    },
     #[error(transparent)]
     Integration(#[from] IntegrationError),
 }
@@ -204,7 +212,11 @@ impl Plant {
             ("brake", inputs.brake.len()),
         ] {
             if len != n {
-                return Err(StepError::InputLength { name, expected: n, actual: len });
+                return Err(StepError::InputLength {
+                    name,
+                    expected: n,
+                    actual: len,
+                });
             }
         }
         if let Some(name) = inputs.first_non_finite() {
@@ -282,12 +294,17 @@ impl Plant {
         for w in 0..count {
             let (a, b) = (edges[w], edges[w + 1]);
             let mid = 0.5 * (a + b);
-            let hit = impact.duration > 0.0 && mid >= impact.t0 && mid < impact.t0 + impact.duration;
+            let hit =
+                impact.duration > 0.0 && mid >= impact.t0 && mid < impact.t0 + impact.duration;
             self.drive.tip_force = [
                 self.inputs.f_ext[0] + if hit { impact.fx } else { 0.0 },
                 self.inputs.f_ext[1] + if hit { impact.fy } else { 0.0 },
             ];
-            let mut system = System { model: &self.model, ws: &mut self.ws, drive: &self.drive };
+            let mut system = System {
+                model: &self.model,
+                ws: &mut self.ws,
+                drive: &self.drive,
+            };
             match self.solver.integrate(&mut system, &mut y, a, b, &tolerance) {
                 Ok(s) => stats += s,
                 Err(e) => {
@@ -349,7 +366,10 @@ impl Plant {
         per_joint(&|i| k[i], &mut out.k);
         per_joint(&|i| model.deflection(y, i), &mut out.deflection);
         per_joint(&|i| -k[i] * model.deflection(y, i), &mut out.tau_spring);
-        per_joint(&|i| 0.5 * model.deflection(y, i).powi(2) * dk[i], &mut out.tau_resist);
+        per_joint(
+            &|i| 0.5 * model.deflection(y, i).powi(2) * dk[i],
+            &mut out.tau_resist,
+        );
         let p = model.momentum(ws, y);
         (out.momentum_px, out.momentum_py, out.momentum_l) = (p.px, p.py, p.l);
         out.energy = model.energy(ws, y, &self.drive);
@@ -381,12 +401,19 @@ impl Plant {
         {
             return Err(RestoreError::Shape);
         }
-        if !snapshot.state.iter().chain(&snapshot.k_direct).chain(&snapshot.magnitude).all(|v| v.is_finite())
+        if !snapshot
+            .state
+            .iter()
+            .chain(&snapshot.k_direct)
+            .chain(&snapshot.magnitude)
+            .all(|v| v.is_finite())
             || !snapshot.next_step.is_finite()
         {
             return Err(RestoreError::NonFinite);
         }
-        plant.set_inputs(snapshot.inputs).map_err(|e| RestoreError::Inputs(e.to_string()))?;
+        plant
+            .set_inputs(snapshot.inputs)
+            .map_err(|e| RestoreError::Inputs(e.to_string()))?;
         plant.state = snapshot.state;
         plant.drive.k_direct = snapshot.k_direct;
         plant.drive.brake = snapshot.brake;

@@ -62,7 +62,10 @@ impl StiffnessMap {
         let r = self.pivot(theta_r);
         let d = self.l - r;
         let ratio = r / d;
-        (self.k0 * ratio * ratio, 2.0 * self.k0 * ratio * self.l / (d * d) * self.lead / TAU)
+        (
+            self.k0 * ratio * ratio,
+            2.0 * self.k0 * ratio * self.l / (d * d) * self.lead / TAU,
+        )
     }
 
     /// Inverse map theta_r(k), rad. `k` is clamped into [k_min, k_max] first.
@@ -146,6 +149,9 @@ mod tests {
         let h = 1e-5;
         let fd = (energy(th + h) - energy(th - h)) / (2.0 * h);
         assert!((m.resistance_torque(th, s) - fd).abs() < 1e-7 * fd);
-        assert!(m.resistance_torque(th, s) > 0.0, "tau_R pushes toward lower stiffness");
+        assert!(
+            m.resistance_torque(th, s) > 0.0,
+            "tau_R pushes toward lower stiffness"
+        );
     }
 }

@@ -42,24 +42,49 @@ impl Lagrangian {
             angles.push(angles[i] + x[3 + i]);
         }
         let mut bodies = vec![(p.base.m, p.base.j, vec![], dphi(nq, None))];
-        let mut chain = vec![Term { len: p.base.l0, phi: angles[0], dphi: dphi(nq, None) }];
+        let mut chain = vec![Term {
+            len: p.base.l0,
+            phi: angles[0],
+            dphi: dphi(nq, None),
+        }];
         for i in 0..n {
             let l = &p.links[i];
             let d = dphi(nq, Some(i + 1));
-            let mut terms: Vec<Term> =
-                chain.iter().map(|t| Term { len: t.len, phi: t.phi, dphi: t.dphi.clone() }).collect();
-            terms.push(Term { len: l.a, phi: angles[i + 1], dphi: d.clone() });
+            let mut terms: Vec<Term> = chain
+                .iter()
+                .map(|t| Term {
+                    len: t.len,
+                    phi: t.phi,
+                    dphi: t.dphi.clone(),
+                })
+                .collect();
+            terms.push(Term {
+                len: l.a,
+                phi: angles[i + 1],
+                dphi: d.clone(),
+            });
             bodies.push((l.m, l.j, terms, d.clone()));
-            chain.push(Term { len: l.a + l.b, phi: angles[i + 1], dphi: d });
+            chain.push(Term {
+                len: l.a + l.b,
+                phi: angles[i + 1],
+                dphi: d,
+            });
         }
-        Lagrangian { nq, bodies, tip: chain }
+        Lagrangian {
+            nq,
+            bodies,
+            tip: chain,
+        }
     }
 
     /// Jacobian (2 x nq) of a point `base + sum terms`.
     fn jacobian(&self, terms: &[Term]) -> Vec<[f64; 2]> {
         (0..self.nq)
             .map(|c| {
-                let mut col = [if c == 0 { 1.0 } else { 0.0 }, if c == 1 { 1.0 } else { 0.0 }];
+                let mut col = [
+                    if c == 0 { 1.0 } else { 0.0 },
+                    if c == 1 { 1.0 } else { 0.0 },
+                ];
                 for t in terms {
                     col[0] += -t.len * t.phi.sin() * t.dphi[c];
                     col[1] += t.len * t.phi.cos() * t.dphi[c];
@@ -105,7 +130,10 @@ impl Lagrangian {
                         let da = self.jacobian_derivative(terms, a, d);
                         let db = self.jacobian_derivative(terms, b, d);
                         dm[a][b][d] += mass
-                            * (da[0] * jv[b][0] + da[1] * jv[b][1] + jv[a][0] * db[0] + jv[a][1] * db[1]);
+                            * (da[0] * jv[b][0]
+                                + da[1] * jv[b][1]
+                                + jv[a][0] * db[0]
+                                + jv[a][1] * db[1]);
                     }
                 }
             }
@@ -134,7 +162,9 @@ impl Lagrangian {
 fn gauss_solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
     let n = b.len();
     for col in 0..n {
-        let piv = (col..n).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs())).unwrap();
+        let piv = (col..n)
+            .max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))
+            .unwrap();
         a.swap(col, piv);
         b.swap(col, piv);
         for r in col + 1..n {
@@ -177,7 +207,9 @@ fn accelerations_agree_with_euler_lagrange_at_random_states() {
         let model = Model::new(&params).unwrap();
         let lay = model.layout;
         let nq = lay.nq();
-        let mut y: Vec<f64> = (0..lay.dim()).map(|_| rng.random_range(-2.0..2.0)).collect();
+        let mut y: Vec<f64> = (0..lay.dim())
+            .map(|_| rng.random_range(-2.0..2.0))
+            .collect();
         for i in 0..n {
             y[lay.theta_d(i)] = params.joints[i].n * (y[lay.q(i)] + rng.random_range(-0.05..0.05));
         }
@@ -274,10 +306,15 @@ fn mass_matrix_is_symmetric_positive_definite() {
         // Positive definite: v^T M v > 0 for random v, and Cholesky succeeds.
         for _ in 0..5 {
             let v: Vec<f64> = (0..nq).map(|_| rng.random_range(-1.0..1.0)).collect();
-            let q: f64 = (0..nq).map(|a| (0..nq).map(|b| v[a] * m[a * nq + b] * v[b]).sum::<f64>()).sum();
+            let q: f64 = (0..nq)
+                .map(|a| (0..nq).map(|b| v[a] * m[a * nq + b] * v[b]).sum::<f64>())
+                .sum();
             assert!(q > 0.0);
         }
         let mut l = m.clone();
-        assert!(vsj_dynamics::linalg::cholesky_in_place(&mut l, nq), "trial {trial}");
+        assert!(
+            vsj_dynamics::linalg::cholesky_in_place(&mut l, nq),
+            "trial {trial}"
+        );
     }
 }

@@ -31,12 +31,22 @@ fn momentum_is_constant_under_joint_torques_without_external_force() {
             u.tau_r = vec![rng.random_range(-5.0..5.0), rng.random_range(-5.0..5.0)];
             plant.advance(H).unwrap();
             let o = plant.outputs();
-            worst = worst.max(o.momentum_px.abs()).max(o.momentum_py.abs()).max(o.momentum_l.abs());
+            worst = worst
+                .max(o.momentum_px.abs())
+                .max(o.momentum_py.abs())
+                .max(o.momentum_l.abs());
         }
         let o = plant.outputs();
-        assert!(o.qd.iter().any(|v| v.abs() > 1e-2), "the arm must actually move");
+        assert!(
+            o.qd.iter().any(|v| v.abs() > 1e-2),
+            "the arm must actually move"
+        );
         eprintln!("momentum drift {worst:e} at rtol {}", params.solver.rtol);
-        assert!(worst < bound, "momentum drift {worst:e} at rtol {}", params.solver.rtol);
+        assert!(
+            worst < bound,
+            "momentum drift {worst:e} at rtol {}",
+            params.solver.rtol
+        );
     }
 }
 
@@ -51,7 +61,12 @@ fn impulse_equals_the_integral_of_the_force_even_mid_step() {
             t += step;
         }
         let o = plant.outputs();
-        assert!((o.momentum_px - 3.0).abs() < 1e-6 && (o.momentum_py - 4.0).abs() < 1e-6, "step {step}: P = ({}, {})", o.momentum_px, o.momentum_py);
+        assert!(
+            (o.momentum_px - 3.0).abs() < 1e-6 && (o.momentum_py - 4.0).abs() < 1e-6,
+            "step {step}: P = ({}, {})",
+            o.momentum_px,
+            o.momentum_py
+        );
     }
 }
 
@@ -71,7 +86,12 @@ fn angular_momentum_changes_only_by_the_moment_of_the_impact() {
             let y = plant.state();
             vsj_dynamics::kinematics::forward_kinematics(&model, &y[..5], ws);
             let mass: f64 = model.body_mass.iter().sum();
-            let com = (0..3).fold([0.0, 0.0], |c, j| [c[0] + model.body_mass[j] * ws.com[j][0] / mass, c[1] + model.body_mass[j] * ws.com[j][1] / mass]);
+            let com = (0..3).fold([0.0, 0.0], |c, j| {
+                [
+                    c[0] + model.body_mass[j] * ws.com[j][0] / mass,
+                    c[1] + model.body_mass[j] * ws.com[j][1] / mass,
+                ]
+            });
             let r = [ws.tip[0] - com[0], ws.tip[1] - com[1]];
             r[0] * params.impact.fy - r[1] * params.impact.fx
         };
@@ -84,7 +104,10 @@ fn angular_momentum_changes_only_by_the_moment_of_the_impact() {
     }
     let l = plant.outputs().momentum_l;
     assert!(predicted.abs() > 0.1);
-    assert!((l - predicted).abs() < 1e-6 * predicted.abs(), "L = {l}, integral of the moment = {predicted}");
+    assert!(
+        (l - predicted).abs() < 1e-6 * predicted.abs(),
+        "L = {l}, integral of the moment = {predicted}"
+    );
 }
 
 fn excited(params: &Params) -> (Plant, f64) {
@@ -106,7 +129,11 @@ fn energy_is_conserved_without_damping_in_both_modes() {
         (StiffnessMode::Motor, false, 1e-7),
         (StiffnessMode::Direct, false, 1e-7),
     ] {
-        let mut params = if tolerance { tight(Params::default()) } else { Params::default() };
+        let mut params = if tolerance {
+            tight(Params::default())
+        } else {
+            Params::default()
+        };
         params.stiffness_mode = mode;
         params.init.k = vec![1500.0, 1500.0]; // away from the stops, so tau_R can move the pivot freely
         for j in &mut params.joints {
@@ -121,9 +148,15 @@ fn energy_is_conserved_without_damping_in_both_modes() {
         }
         let o = plant.outputs();
         if mode == StiffnessMode::Motor {
-            assert!((o.k[0] - 1500.0).abs() > 1e-6, "tau_R must have moved the pivot");
+            assert!(
+                (o.k[0] - 1500.0).abs() > 1e-6,
+                "tau_R must have moved the pivot"
+            );
         }
-        eprintln!("{mode:?}, rtol {}: relative energy drift {worst:e}", params.solver.rtol);
+        eprintln!(
+            "{mode:?}, rtol {}: relative energy drift {worst:e}",
+            params.solver.rtol
+        );
         assert!(worst < bound, "{mode:?}: relative energy drift {worst:e}");
     }
 }
@@ -162,9 +195,16 @@ fn integrator_converges_with_order_five_on_the_plant() {
     y0[lay.qd(1)] = -0.7;
     y0[lay.nq() + 2] = 0.1;
     y0[lay.theta_d_dot(0)] = 3.0;
-    let drive = Drive { tip_force: [30.0, 40.0], ..Drive::idle(2, 3000.0) };
+    let drive = Drive {
+        tip_force: [30.0, 40.0],
+        ..Drive::idle(2, 3000.0)
+    };
     let solve = |steps: usize| {
-        let mut sys = Free { model: &model, ws: Workspace::new(&model), drive: drive.clone() };
+        let mut sys = Free {
+            model: &model,
+            ws: Workspace::new(&model),
+            drive: drive.clone(),
+        };
         let mut y = y0.clone();
         Dopri5::new(y.len()).integrate_fixed(&mut sys, &mut y, 0.0, 0.5, steps);
         y
@@ -172,11 +212,17 @@ fn integrator_converges_with_order_five_on_the_plant() {
     let reference = solve(16384);
     let error = |steps| {
         let y = solve(steps);
-        y.iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max)
+        y.iter()
+            .zip(&reference)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
     };
     let (e1, e2, e3) = (error(256), error(512), error(1024));
     let (p1, p2) = ((e1 / e2).log2(), (e2 / e3).log2());
-    assert!((4.6..5.6).contains(&p1) && (4.6..5.6).contains(&p2), "measured orders {p1:.2}, {p2:.2} (errors {e1:e} {e2:e} {e3:e})");
+    assert!(
+        (4.6..5.6).contains(&p1) && (4.6..5.6).contains(&p2),
+        "measured orders {p1:.2}, {p2:.2} (errors {e1:e} {e2:e} {e3:e})"
+    );
 }
 
 #[test]
@@ -203,7 +249,11 @@ fn adjustment_motor_stops_are_inelastic() {
         assert!(o.theta_r[0] >= 0.0 && o.k[0] >= 500.0 - 1e-9);
     }
     let o = plant.outputs();
-    assert_eq!((o.theta_r[0], o.theta_r_dot[0]), (0.0, 0.0), "it rests on the lower stop");
+    assert_eq!(
+        (o.theta_r[0], o.theta_r_dot[0]),
+        (0.0, 0.0),
+        "it rests on the lower stop"
+    );
     assert!((o.k[0] - 500.0).abs() < 1e-9);
 }
 
@@ -221,7 +271,10 @@ fn brake_and_direct_mode_conventions() {
     u.k_cmd = vec![10.0, 1e6];
     plant.advance(H).unwrap();
     let o = plant.outputs();
-    assert_eq!(o.theta_d_dot[0], 0.0, "an engaged brake stops the rotor at once");
+    assert_eq!(
+        o.theta_d_dot[0], 0.0,
+        "an engaged brake stops the rotor at once"
+    );
     assert_eq!(o.k, vec![500.0, 3000.0], "k = clamp(k_cmd)");
     assert_eq!(o.theta_r, theta_r);
     assert_eq!(o.tau_resist, vec![0.0, 0.0]);
@@ -241,5 +294,8 @@ fn bad_inputs_are_refused_and_leave_the_plant_unchanged() {
     assert_eq!(plant.state(), &before[..]);
     let mut bad = Params::default();
     bad.links[1].m = -1.0;
-    assert!(Plant::new(bad, 0.0).unwrap_err().to_string().contains("link[2].m"));
+    assert!(Plant::new(bad, 0.0)
+        .unwrap_err()
+        .to_string()
+        .contains("link[2].m"));
 }

@@ -47,12 +47,20 @@ pub struct WireError {
 
 impl WireError {
     pub fn new(code: ErrorCode, message: impl Into<String>) -> Self {
-        Self { code, message: message.into() }
+        Self {
+            code,
+            message: message.into(),
+        }
     }
 
     /// The ErrorReply for this error.
     pub fn reply(&self, seq: u64) -> ErrorReply {
-        ErrorReply { version: VERSION, seq, code: self.code.as_str().into(), message: self.message.clone() }
+        ErrorReply {
+            version: VERSION,
+            seq,
+            code: self.code.as_str().into(),
+            message: self.message.clone(),
+        }
     }
 }
 
@@ -60,7 +68,10 @@ const BINCODE: bincode::config::Configuration<
     bincode::config::LittleEndian,
     bincode::config::Fixint,
     bincode::config::Limit<MAX_PAYLOAD>,
-> = bincode::config::standard().with_fixed_int_encoding().with_little_endian().with_limit::<MAX_PAYLOAD>();
+> = bincode::config::standard()
+    .with_fixed_int_encoding()
+    .with_little_endian()
+    .with_limit::<MAX_PAYLOAD>();
 
 /// Checks every floating-point field.
 pub trait Finite {
@@ -69,24 +80,37 @@ pub trait Finite {
 }
 
 fn first_bad(fields: impl IntoIterator<Item = (String, f64)>) -> Option<String> {
-    fields.into_iter().find(|(_, v)| !v.is_finite()).map(|(n, _)| n)
+    fields
+        .into_iter()
+        .find(|(_, v)| !v.is_finite())
+        .map(|(n, _)| n)
 }
 
 fn indexed<'a>(name: &'a str, v: &'a [f64]) -> impl Iterator<Item = (String, f64)> + 'a {
-    v.iter().enumerate().map(move |(i, x)| (format!("{name}[{i}]"), *x))
+    v.iter()
+        .enumerate()
+        .map(move |(i, x)| (format!("{name}[{i}]"), *x))
 }
 
 impl Finite for PlantState {
     fn first_non_finite(&self) -> Option<String> {
-        let scalars = self.scalars().into_iter().map(|(n, v)| (format!("state.{n}"), v));
-        let vectors = self.vectors().into_iter().flat_map(|(n, v)| indexed(n, v).map(|(n, v)| (format!("state.{n}"), v)).collect::<Vec<_>>());
+        let scalars = self
+            .scalars()
+            .into_iter()
+            .map(|(n, v)| (format!("state.{n}"), v));
+        let vectors = self.vectors().into_iter().flat_map(|(n, v)| {
+            indexed(n, v)
+                .map(|(n, v)| (format!("state.{n}"), v))
+                .collect::<Vec<_>>()
+        });
         first_bad(scalars.chain(vectors))
     }
 }
 
 impl Finite for StepRequest {
     fn first_non_finite(&self) -> Option<String> {
-        first_bad([("t".to_string(), self.t), ("dt".to_string(), self.dt)]).or_else(|| self.state.first_non_finite())
+        first_bad([("t".to_string(), self.t), ("dt".to_string(), self.dt)])
+            .or_else(|| self.state.first_non_finite())
     }
 }
 
@@ -111,19 +135,28 @@ impl Finite for StepReply {
 
 impl Finite for StiffnessSample {
     fn first_non_finite(&self) -> Option<String> {
-        first_bad(std::iter::once(("t".to_string(), self.t)).chain(indexed("k_actual", &self.k_actual)).chain(indexed("k_desired", &self.k_desired)))
+        first_bad(
+            std::iter::once(("t".to_string(), self.t))
+                .chain(indexed("k_actual", &self.k_actual))
+                .chain(indexed("k_desired", &self.k_desired)),
+        )
     }
 }
 
 impl Finite for Telemetry {
     fn first_non_finite(&self) -> Option<String> {
-        first_bad([("t".to_string(), self.t)]).or_else(|| self.state.first_non_finite()).or_else(|| self.command.first_non_finite())
+        first_bad([("t".to_string(), self.t)])
+            .or_else(|| self.state.first_non_finite())
+            .or_else(|| self.command.first_non_finite())
     }
 }
 
 impl Finite for OptimizerSample {
     fn first_non_finite(&self) -> Option<String> {
-        first_bad([("t".to_string(), self.t), ("best_fitness".to_string(), self.best_fitness)])
+        first_bad([
+            ("t".to_string(), self.t),
+            ("best_fitness".to_string(), self.best_fitness),
+        ])
     }
 }
 
@@ -134,67 +167,107 @@ impl Finite for ErrorReply {
 }
 
 /// Encodes a message; refuses non-finite numbers (JSON cannot carry them, and they are invalid).
-pub fn encode<T: Serialize + Finite>(message: &T, encoding: Encoding) -> Result<Vec<u8>, WireError> {
+pub fn encode<T: Serialize + Finite>(
+    message: &T,
+    encoding: Encoding,
+) -> Result<Vec<u8>, WireError> {
     if let Some(field) = message.first_non_finite() {
-        return Err(WireError::new(ErrorCode::NonFinite, format!("{field} is not finite")));
+        return Err(WireError::new(
+            ErrorCode::NonFinite,
+            format!("{field} is not finite"),
+        ));
     }
     match encoding {
-        Encoding::Json => serde_json::to_vec(message).map_err(|e| WireError::new(ErrorCode::Internal, e.to_string())),
-        Encoding::Bincode => bincode::serde::encode_to_vec(message, BINCODE).map_err(|e| WireError::new(ErrorCode::Internal, e.to_string())),
+        Encoding::Json => serde_json::to_vec(message)
+            .map_err(|e| WireError::new(ErrorCode::Internal, e.to_string())),
+        Encoding::Bincode => bincode::serde::encode_to_vec(message, BINCODE)
+            .map_err(|e| WireError::new(ErrorCode::Internal, e.to_string())),
     }
 }
 
 /// Decodes any message type, without semantic checks beyond finiteness.
-pub fn decode<T: DeserializeOwned + Finite>(payload: &[u8], encoding: Encoding) -> Result<T, WireError> {
+pub fn decode<T: DeserializeOwned + Finite>(
+    payload: &[u8],
+    encoding: Encoding,
+) -> Result<T, WireError> {
     let message: T = match encoding {
-        Encoding::Json => serde_json::from_slice(payload).map_err(|e| WireError::new(ErrorCode::Decode, format!("invalid JSON: {e}")))?,
+        Encoding::Json => serde_json::from_slice(payload)
+            .map_err(|e| WireError::new(ErrorCode::Decode, format!("invalid JSON: {e}")))?,
         Encoding::Bincode => {
             if payload.len() > MAX_PAYLOAD {
-                return Err(WireError::new(ErrorCode::Decode, format!("payload of {} bytes exceeds {MAX_PAYLOAD}", payload.len())));
+                return Err(WireError::new(
+                    ErrorCode::Decode,
+                    format!("payload of {} bytes exceeds {MAX_PAYLOAD}", payload.len()),
+                ));
             }
             let (m, used) = bincode::serde::decode_from_slice(payload, BINCODE)
                 .map_err(|e| WireError::new(ErrorCode::Decode, format!("invalid bincode: {e}")))?;
             if used != payload.len() {
-                return Err(WireError::new(ErrorCode::Decode, format!("{} trailing bytes after the message", payload.len() - used)));
+                return Err(WireError::new(
+                    ErrorCode::Decode,
+                    format!("{} trailing bytes after the message", payload.len() - used),
+                ));
             }
             m
         }
     };
     if let Some(field) = message.first_non_finite() {
-        return Err(WireError::new(ErrorCode::NonFinite, format!("{field} is not finite")));
+        return Err(WireError::new(
+            ErrorCode::NonFinite,
+            format!("{field} is not finite"),
+        ));
     }
     Ok(message)
 }
 
 fn check_version(version: u32) -> Result<(), WireError> {
     if version != VERSION {
-        return Err(WireError::new(ErrorCode::Version, format!("protocol version {version} is not supported (expected {VERSION})")));
+        return Err(WireError::new(
+            ErrorCode::Version,
+            format!("protocol version {version} is not supported (expected {VERSION})"),
+        ));
     }
     Ok(())
 }
 
 fn check_len(name: &str, len: usize, n: usize) -> Result<(), WireError> {
     if len != n {
-        return Err(WireError::new(ErrorCode::Length, format!("{name} has {len} entries, expected {n} (one per joint)")));
+        return Err(WireError::new(
+            ErrorCode::Length,
+            format!("{name} has {len} entries, expected {n} (one per joint)"),
+        ));
     }
     Ok(())
 }
 
 /// Decodes and validates a request. `joints` is the expected joint count, if known; otherwise
 /// every vector must match `state.q`. Returns the request, or an error with the seq if known.
-pub fn decode_request(payload: &[u8], encoding: Encoding, joints: Option<usize>) -> Result<StepRequest, (u64, WireError)> {
+pub fn decode_request(
+    payload: &[u8],
+    encoding: Encoding,
+    joints: Option<usize>,
+) -> Result<StepRequest, (u64, WireError)> {
     let request: StepRequest = decode(payload, encoding).map_err(|e| (0, e))?;
     let seq = request.seq;
     check_version(request.version).map_err(|e| (seq, e))?;
     let n = joints.unwrap_or(request.state.q.len());
     if n == 0 {
-        return Err((seq, WireError::new(ErrorCode::Length, "the state has no joints")));
+        return Err((
+            seq,
+            WireError::new(ErrorCode::Length, "the state has no joints"),
+        ));
     }
     for (name, v) in request.state.vectors() {
         check_len(name, v.len(), n).map_err(|e| (seq, e))?;
     }
     if !(request.dt > 0.0) {
-        return Err((seq, WireError::new(ErrorCode::Decode, format!("dt must be > 0, got {}", request.dt))));
+        return Err((
+            seq,
+            WireError::new(
+                ErrorCode::Decode,
+                format!("dt must be > 0, got {}", request.dt),
+            ),
+        ));
     }
     Ok(request)
 }
@@ -218,16 +291,24 @@ struct JsonReply {
 
 /// Decodes and validates a reply for a plant of `joints` joints. In JSON, an omitted
 /// `k_desired` defaults to `k_cmd`, and an omitted `theta_r_desired` to `current_theta_r`.
-pub fn decode_reply(payload: &[u8], encoding: Encoding, joints: usize, current_theta_r: &[f64]) -> Result<StepReply, WireError> {
+pub fn decode_reply(
+    payload: &[u8],
+    encoding: Encoding,
+    joints: usize,
+    current_theta_r: &[f64],
+) -> Result<StepReply, WireError> {
     let reply = match encoding {
         Encoding::Bincode => decode::<StepReply>(payload, encoding)?,
         Encoding::Json => {
-            let r: JsonReply = serde_json::from_slice(payload).map_err(|e| WireError::new(ErrorCode::Decode, format!("invalid JSON: {e}")))?;
+            let r: JsonReply = serde_json::from_slice(payload)
+                .map_err(|e| WireError::new(ErrorCode::Decode, format!("invalid JSON: {e}")))?;
             let reply = StepReply {
                 version: r.version,
                 seq: r.seq,
                 k_desired: r.k_desired.unwrap_or_else(|| r.k_cmd.clone()),
-                theta_r_desired: r.theta_r_desired.unwrap_or_else(|| current_theta_r.to_vec()),
+                theta_r_desired: r
+                    .theta_r_desired
+                    .unwrap_or_else(|| current_theta_r.to_vec()),
                 tau_d: r.tau_d,
                 brake: r.brake,
                 tau_r: r.tau_r,
@@ -235,7 +316,10 @@ pub fn decode_reply(payload: &[u8], encoding: Encoding, joints: usize, current_t
                 stats: r.stats,
             };
             if let Some(field) = reply.first_non_finite() {
-                return Err(WireError::new(ErrorCode::NonFinite, format!("{field} is not finite")));
+                return Err(WireError::new(
+                    ErrorCode::NonFinite,
+                    format!("{field} is not finite"),
+                ));
             }
             reply
         }

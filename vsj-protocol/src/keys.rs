@@ -11,8 +11,13 @@ pub fn validate_run(run: &str) -> Result<(), String> {
     if run.is_empty() {
         return Err("run id must not be empty".into());
     }
-    if let Some(c) = run.chars().find(|c| matches!(c, '/' | '*' | '$' | '?' | '#') || c.is_whitespace() || c.is_control()) {
-        return Err(format!("run id {run:?} contains {c:?}, which a key-expression chunk cannot hold"));
+    if let Some(c) = run
+        .chars()
+        .find(|c| matches!(c, '/' | '*' | '$' | '?' | '#') || c.is_whitespace() || c.is_control())
+    {
+        return Err(format!(
+            "run id {run:?} contains {c:?}, which a key-expression chunk cannot hold"
+        ));
     }
     Ok(())
 }

@@ -9,7 +9,15 @@ fn request(n: usize) -> StepRequest {
     state.k = vec![3000.0; n];
     state.tau_R = vec![0.25; n];
     state.base_omega = -0.125;
-    StepRequest { version: VERSION, run: "default".into(), seq: 3, t: 0.03, dt: 0.01, contact: false, state }
+    StepRequest {
+        version: VERSION,
+        run: "default".into(),
+        seq: 3,
+        t: 0.03,
+        dt: 0.01,
+        contact: false,
+        state,
+    }
 }
 
 #[test]
@@ -26,35 +34,61 @@ fn requests_round_trip_in_both_encodings() {
 #[test]
 fn bad_requests_get_the_spec_codes() {
     let code = |payload: &[u8], enc| decode_request(payload, enc, Some(2)).unwrap_err().1.code;
-    assert_eq!(code(b"\x01\x02garbage", Encoding::Bincode), ErrorCode::Decode);
+    assert_eq!(
+        code(b"\x01\x02garbage", Encoding::Bincode),
+        ErrorCode::Decode
+    );
     assert_eq!(code(b"{not json", Encoding::Json), ErrorCode::Decode);
     let good = encode(&request(2), Encoding::Bincode).unwrap();
-    assert_eq!(code(&good[..good.len() - 3], Encoding::Bincode), ErrorCode::Decode, "truncated");
+    assert_eq!(
+        code(&good[..good.len() - 3], Encoding::Bincode),
+        ErrorCode::Decode,
+        "truncated"
+    );
     let mut trailing = good.clone();
     trailing.push(0);
-    assert_eq!(code(&trailing, Encoding::Bincode), ErrorCode::Decode, "trailing bytes");
+    assert_eq!(
+        code(&trailing, Encoding::Bincode),
+        ErrorCode::Decode,
+        "trailing bytes"
+    );
     let mut v2 = request(2);
     v2.version = 2;
-    assert_eq!(code(&encode(&v2, Encoding::Bincode).unwrap(), Encoding::Bincode), ErrorCode::Version);
+    assert_eq!(
+        code(&encode(&v2, Encoding::Bincode).unwrap(), Encoding::Bincode),
+        ErrorCode::Version
+    );
     let wrong_len = encode(&request(3), Encoding::Bincode).unwrap();
     assert_eq!(code(&wrong_len, Encoding::Bincode), ErrorCode::Length);
     let mut ragged = request(2);
     ragged.state.tau_R.pop();
-    let err = decode_request(&encode(&ragged, Encoding::Json).unwrap(), Encoding::Json, None).unwrap_err();
+    let err = decode_request(
+        &encode(&ragged, Encoding::Json).unwrap(),
+        Encoding::Json,
+        None,
+    )
+    .unwrap_err();
     assert_eq!(err.1.code, ErrorCode::Length);
     assert!(err.1.message.contains("tau_R"));
     assert_eq!(err.0, 3, "a decodable request keeps its seq");
     // non-finite numbers: NaN inside bincode, null in JSON
     let mut nan = request(2);
     nan.state.qd[1] = f64::NAN;
-    assert_eq!(encode(&nan, Encoding::Bincode).unwrap_err().code, ErrorCode::NonFinite);
+    assert_eq!(
+        encode(&nan, Encoding::Bincode).unwrap_err().code,
+        ErrorCode::NonFinite
+    );
     let mut raw = encode(&request(2), Encoding::Bincode).unwrap();
     let at = raw.len() - 8; // energy, the last f64
     raw[at..].copy_from_slice(&f64::INFINITY.to_le_bytes());
-    let err = decode_request(&raw, Encoding::Bincode, Some(2)).unwrap_err().1;
+    let err = decode_request(&raw, Encoding::Bincode, Some(2))
+        .unwrap_err()
+        .1;
     assert_eq!(err.code, ErrorCode::NonFinite);
     assert!(err.message.contains("energy"), "{}", err.message);
-    let json = String::from_utf8(encode(&request(2), Encoding::Json).unwrap()).unwrap().replace("\"base_omega\":-0.125", "\"base_omega\":null");
+    let json = String::from_utf8(encode(&request(2), Encoding::Json).unwrap())
+        .unwrap()
+        .replace("\"base_omega\":-0.125", "\"base_omega\":null");
     assert_eq!(code(json.as_bytes(), Encoding::Json), ErrorCode::Decode);
 }
 
@@ -66,14 +100,25 @@ fn json_replies_may_omit_the_optional_fields_and_ignore_unknown_ones() {
     assert_eq!(reply.theta_r_desired, vec![1.0, 2.0]);
     assert_eq!(reply.stats, None);
     let short = br#"{"version":1,"seq":9,"tau_d":[0],"brake":[true,false],"tau_r":[0,0],"k_cmd":[2000,2500]}"#;
-    assert_eq!(decode_reply(short, Encoding::Json, 2, &[0.0, 0.0]).unwrap_err().code, ErrorCode::Length);
+    assert_eq!(
+        decode_reply(short, Encoding::Json, 2, &[0.0, 0.0])
+            .unwrap_err()
+            .code,
+        ErrorCode::Length
+    );
 }
 
 #[test]
 fn encodings_follow_the_zenoh_mime_type() {
     assert_eq!(Encoding::from_mime("application/json"), Encoding::Json);
-    assert_eq!(Encoding::from_mime("application/json;charset=utf-8"), Encoding::Json);
-    assert_eq!(Encoding::from_mime("application/octet-stream"), Encoding::Bincode);
+    assert_eq!(
+        Encoding::from_mime("application/json;charset=utf-8"),
+        Encoding::Json
+    );
+    assert_eq!(
+        Encoding::from_mime("application/octet-stream"),
+        Encoding::Bincode
+    );
     assert_eq!(Encoding::from_mime("zenoh/bytes"), Encoding::Bincode);
     assert_eq!(Encoding::Json.mime(), "application/json");
 }

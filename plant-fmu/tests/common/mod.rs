@@ -13,7 +13,10 @@ impl log::Log for Capture {
         true
     }
     fn log(&self, record: &log::Record) {
-        MESSAGES.lock().unwrap().push((record.target().to_string(), record.args().to_string()));
+        MESSAGES
+            .lock()
+            .unwrap()
+            .push((record.target().to_string(), record.args().to_string()));
     }
     fn flush(&self) {}
 }
@@ -29,12 +32,23 @@ pub fn capture_logs() {
 
 /// Messages logged so far by the instance called `name`.
 pub fn messages(name: &str) -> Vec<String> {
-    MESSAGES.lock().unwrap().iter().filter(|(t, _)| t == name).map(|(_, m)| m.clone()).collect()
+    MESSAGES
+        .lock()
+        .unwrap()
+        .iter()
+        .filter(|(t, _)| t == name)
+        .map(|(_, m)| m.clone())
+        .collect()
 }
 
 /// The packaged FMU; `cargo xtask fmu` builds it (the README's test command runs that first).
 pub fn fmu_path() -> std::path::PathBuf {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../target/fmu/vsj_space_manipulator.fmu");
-    assert!(path.exists(), "{} is missing: run `cargo xtask fmu` first", path.display());
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../target/fmu/vsj_space_manipulator.fmu");
+    assert!(
+        path.exists(),
+        "{} is missing: run `cargo xtask fmu` first",
+        path.display()
+    );
     path
 }

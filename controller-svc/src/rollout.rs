@@ -1,0 +1,569 @@
+//! The soft-grasp fitness (eq. 30) of a candidate joint stiffness: a short rollout of the controller's own
+//! copy of the plant model from the measured state.
+//!
+//! Model of the rollout (what the controller assumes about the next `horizon_s` seconds):
+//! - the candidate stiffness is the stiffness the joints have over the whole horizon, i.e. the rollout is a
+//!   direct-mode model (SPEC.md §1) with `k = clamp(candidate, k_min, k_max)` held; in motor mode the policy
+//!   restricts the candidates to what the adjustment motor can reach within the horizon, and the ABSMC's
+//!   tracking lag is not modelled;
+//! - the main motors are braked (post-impact), so their rotors are at rest;
+//! - no impact force, no external force and no base torque act;
+//! - the controller's `Params` may differ from the plant's (model mismatch).
+//!
+//! The rollout integrates with the classic fourth-order Runge-Kutta method at a fixed step
+//! `horizon_s / substeps`. Each evaluation reuses a preallocated scratch (state, stages, dynamics workspace)
+//! taken from a small pool, so it allocates nothing once the pool holds one scratch per concurrent caller.
+
+use std::sync::Mutex;
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+use vsj_dynamics::{Drive, Model, Outputs, ParamError, Params, StiffnessMode, Workspace};
+
+/// Which samples of the rollout the cost aggregates.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CostAggregate {
+    /// Eq. (30) at the end of the horizon only.
+    Terminal,
+    /// Eq. (30) averaged over the `substeps` sample points `t + j h`, `j = 1..substeps`.
+    ///
+    /// The default. With the stiffness held over the horizon, the energy of each joint's oscillation barely
+    /// depends on the candidate, but the phase at `t + H` does: the terminal value mostly rewards a stiffness
+    /// whose oscillation happens to pass a velocity zero at `t + H`, which next step is undone. The mean of
+    /// |rate| over the horizon measures how fast the joints move throughout, so it prefers a stiffness that
+    /// decelerates a moving joint soon (high k while the spring is near relaxed) and releases a deflected spring
+    /// softly (low k at large deflection): the stiffness switching that takes energy out of the oscillation.
+    #[default]
+    Mean,
+}
+
+/// Rollout settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RolloutConfig {
+    /// Prediction horizon H, s.
+    pub horizon_s: f64,
+    /// Fixed RK4 steps over the horizon (also the number of cost samples for [`CostAggregate::Mean`]).
+    pub substeps: u32,
+    /// Weights of eq. (30): `[eta_0 (base), eta_1, ..., eta_n]`; finite, >= 0, summing to 1.
+    pub weights: Vec<f64>,
+    /// How the samples are aggregated.
+    pub cost: CostAggregate,
+}
+
+impl Default for RolloutConfig {
+    /// Tuned on the paper's scenario with the two-joint reference plant (direct mode, 10 ms steps):
+    ///
+    /// - `horizon_s = 0.12`: about half a period of the post-impact joint oscillation; 0.08-0.12 s all cut the
+    ///   base-rate peak-to-peak by 43-45 %, 0.12 s gave the lowest final joint-rate RMS (about -90 %), while
+    ///   0.15 s and longer did markedly worse (a stiffness held that long is a poor model of one that is re-chosen
+    ///   every 10 ms);
+    /// - `substeps = 6` (h = 20 ms): RK4 at `w h` of about 0.6 for the fastest joint mode is accurate enough to
+    ///   rank candidates, and keeps one rollout at 24 model evaluations (about 6 us), so one CDEOLOC solve at its
+    ///   default settings stays near 1 ms (p99 1.4 ms); halving h doubles the cost for no measurable gain in the metrics;
+    /// - `weights = [0.4, 0.3, 0.3]`: more weight on the base (0.5 and above) made the joints ring longer and
+    ///   raised the base-rate peak-to-peak too (at 0.8 and above the loop does worse than fixed stiffness);
+    ///   less (0.3) changed little;
+    /// - `cost = Mean`: see [`CostAggregate::Mean`]; the terminal cost pumped energy into the joints (the closed
+    ///   loop went unstable in the same scenario).
+    fn default() -> Self {
+        Self {
+            horizon_s: 0.12,
+            substeps: 6,
+            weights: vec![0.4, 0.3, 0.3],
+            cost: CostAggregate::Mean,
+        }
+    }
+}
+
+/// Why a rollout configuration or a measured state was refused.
+#[derive(Clone, Debug, PartialEq, Error)]
+pub enum RolloutError {
+    /// The controller's model parameters are invalid.
+    #[error("controller model parameters: {0}")]
+    Params(#[from] ParamError),
+    /// The horizon is not finite and > 0.
+    #[error("rollout horizon {0} s must be finite and > 0")]
+    Horizon(f64),
+    /// Zero integration substeps.
+    #[error("rollout substeps must be at least 1")]
+    Substeps,
+    /// Wrong number of eq. (30) weights.
+    #[error("eq. (30) needs {expected} weights (base + one per joint), got {actual}")]
+    WeightCount {
+        /// n + 1
+        expected: usize,
+        /// given
+        actual: usize,
+    },
+    /// A weight is negative or not finite.
+    #[error("eq. (30) weight eta_{index} = {value} must be finite and >= 0")]
+    Weight {
+        /// 0 is the base.
+        index: usize,
+        /// The value given.
+        value: f64,
+    },
+    /// The weights do not sum to 1.
+    #[error("eq. (30) weights must sum to 1 (within 1e-9), they sum to {0}")]
+    WeightSum(f64),
+    /// The measured state is unusable.
+    #[error(transparent)]
+    Measurement(#[from] MeasurementError),
+}
+
+/// A measured plant state that cannot be used.
+#[derive(Clone, Debug, PartialEq, Error)]
+pub enum MeasurementError {
+    /// A per-joint vector has the wrong length.
+    #[error("measured {name} has {actual} entries, expected one per joint ({expected})")]
+    Length {
+        /// Field name (SPEC.md §3 PlantState).
+        name: &'static str,
+        /// n
+        expected: usize,
+        /// given
+        actual: usize,
+    },
+    /// A measured value is NaN or infinite.
+    #[error("measured {name} is not finite")]
+    NonFinite {
+        /// Field name, with the joint index for vectors (`q[1]`, zero-based as in PlantState).
+        name: String,
+    },
+}
+
+impl RolloutConfig {
+    /// Checks the settings for a plant of `n` joints.
+    pub fn validate(&self, n: usize) -> Result<(), RolloutError> {
+        if !(self.horizon_s.is_finite() && self.horizon_s > 0.0) {
+            return Err(RolloutError::Horizon(self.horizon_s));
+        }
+        if self.substeps == 0 {
+            return Err(RolloutError::Substeps);
+        }
+        validate_weights(&self.weights, n)
+    }
+}
+
+/// Eq. (30)'s weights: n + 1 of them, finite, >= 0, summing to 1 within 1e-9.
+pub fn validate_weights(weights: &[f64], n: usize) -> Result<(), RolloutError> {
+    if weights.len() != n + 1 {
+        return Err(RolloutError::WeightCount {
+            expected: n + 1,
+            actual: weights.len(),
+        });
+    }
+    for (index, &value) in weights.iter().enumerate() {
+        if !(value.is_finite() && value >= 0.0) {
+            return Err(RolloutError::Weight { index, value });
+        }
+    }
+    let sum: f64 = weights.iter().sum();
+    if (sum - 1.0).abs() > 1e-9 {
+        return Err(RolloutError::WeightSum(sum));
+    }
+    Ok(())
+}
+
+/// Checks that `measured` has one entry per joint in every vector and only finite numbers.
+pub fn validate_measurement(n: usize, measured: &Outputs) -> Result<(), MeasurementError> {
+    let vectors: [(&'static str, &Vec<f64>); 10] = [
+        ("q", &measured.q),
+        ("qd", &measured.qd),
+        ("theta_d", &measured.theta_d),
+        ("theta_d_dot", &measured.theta_d_dot),
+        ("theta_r", &measured.theta_r),
+        ("theta_r_dot", &measured.theta_r_dot),
+        ("k", &measured.k),
+        ("deflection", &measured.deflection),
+        ("tau_spring", &measured.tau_spring),
+        ("tau_R", &measured.tau_resist),
+    ];
+    for (name, values) in vectors {
+        if values.len() != n {
+            return Err(MeasurementError::Length {
+                name,
+                expected: n,
+                actual: values.len(),
+            });
+        }
+        if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+            return Err(MeasurementError::NonFinite {
+                name: format!("{name}[{i}]"),
+            });
+        }
+    }
+    let scalars = [
+        ("base_x", measured.base_x),
+        ("base_y", measured.base_y),
+        ("base_theta", measured.base_theta),
+        ("base_vx", measured.base_vx),
+        ("base_vy", measured.base_vy),
+        ("base_omega", measured.base_omega),
+        ("ee_x", measured.ee_x),
+        ("ee_y", measured.ee_y),
+        ("ee_vx", measured.ee_vx),
+        ("ee_vy", measured.ee_vy),
+        ("momentum_px", measured.momentum_px),
+        ("momentum_py", measured.momentum_py),
+        ("momentum_l", measured.momentum_l),
+        ("energy", measured.energy),
+    ];
+    for (name, value) in scalars {
+        if !value.is_finite() {
+            return Err(MeasurementError::NonFinite { name: name.into() });
+        }
+    }
+    Ok(())
+}
+
+/// One evaluation's buffers.
+#[derive(Clone, Debug)]
+struct Scratch {
+    ws: Workspace,
+    drive: Drive,
+    y: Vec<f64>,
+    stage: Vec<f64>,
+    k: [Vec<f64>; 4],
+}
+
+impl Scratch {
+    fn new(model: &Model) -> Self {
+        let n = model.n();
+        let dim = model.layout.dim();
+        let mut drive = Drive::idle(n, 0.0);
+        drive.brake.fill(true);
+        Self {
+            ws: Workspace::new(model),
+            drive,
+            y: vec![0.0; dim],
+            stage: vec![0.0; dim],
+            k: std::array::from_fn(|_| vec![0.0; dim]),
+        }
+    }
+}
+
+/// The eq. (30) fitness on the controller's model, from the latest measured state.
+#[derive(Debug)]
+pub struct StiffnessRollout {
+    model: Model,
+    config: RolloutConfig,
+    start: Vec<f64>,
+    pool: Mutex<Vec<Scratch>>,
+}
+
+impl StiffnessRollout {
+    /// Builds the rollout model from the controller's `params` (its stiffness mode is replaced by direct mode)
+    /// and checks `config`. The start state is the model's initial state until [`Self::set_state`].
+    pub fn new(params: &Params, config: RolloutConfig) -> Result<Self, RolloutError> {
+        let mut direct = params.clone();
+        direct.stiffness_mode = StiffnessMode::Direct;
+        let model = Model::new(&direct)?;
+        config.validate(model.n())?;
+        let start = model.initial_state(&direct);
+        let pool = Mutex::new(vec![Scratch::new(&model)]);
+        Ok(Self {
+            model,
+            config,
+            start,
+            pool,
+        })
+    }
+
+    /// The settings in use.
+    pub fn config(&self) -> &RolloutConfig {
+        &self.config
+    }
+
+    /// The controller's model (direct mode).
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// The state the rollouts start from (layout: [`vsj_dynamics::StateLayout`]).
+    pub fn start_state(&self) -> &[f64] {
+        &self.start
+    }
+
+    /// Takes the rollouts' start state from a measurement, with the main-motor rotors at rest (braked).
+    /// Refuses wrong lengths and non-finite values, leaving the previous start state in place.
+    pub fn set_state(&mut self, measured: &Outputs) -> Result<(), MeasurementError> {
+        let lay = self.model.layout;
+        let n = lay.n;
+        validate_measurement(n, measured)?;
+        let y = &mut self.start;
+        y[0] = measured.base_x;
+        y[1] = measured.base_y;
+        y[2] = measured.base_theta;
+        let nq = lay.nq();
+        y[nq] = measured.base_vx;
+        y[nq + 1] = measured.base_vy;
+        y[nq + 2] = measured.base_omega;
+        for i in 0..n {
+            y[lay.q(i)] = measured.q[i];
+            y[lay.qd(i)] = measured.qd[i];
+            y[lay.theta_d(i)] = measured.theta_d[i];
+            y[lay.theta_d_dot(i)] = 0.0; // ideal brake
+            y[lay.theta_r(i)] = measured.theta_r[i];
+            y[lay.theta_r_dot(i)] = measured.theta_r_dot[i];
+        }
+        Ok(())
+    }
+
+    /// Eq. (30) of the rollout with joint stiffness `k` (N m/rad, one per joint; clamped to the mechanism's
+    /// range) held over the horizon. A rollout that produces NaN or infinity, or a candidate with NaN, costs
+    /// `+inf`, so it never wins.
+    pub fn cost(&self, k: &[f64]) -> f64 {
+        if k.len() != self.model.n() || k.iter().any(|v| v.is_nan()) {
+            return f64::INFINITY;
+        }
+        let mut scratch = self
+            .pool
+            .lock()
+            .map(|mut pool| pool.pop())
+            .ok()
+            .flatten()
+            .unwrap_or_else(|| Scratch::new(&self.model));
+        let cost = self.rollout(&mut scratch, k);
+        if let Ok(mut pool) = self.pool.lock() {
+            pool.push(scratch);
+        }
+        if cost.is_nan() {
+            f64::INFINITY
+        } else {
+            cost
+        }
+    }
+
+    fn rollout(&self, s: &mut Scratch, k: &[f64]) -> f64 {
+        let lay = self.model.layout;
+        let map = &self.model.stiffness_map;
+        for (kd, &ki) in s.drive.k_direct.iter_mut().zip(k) {
+            *kd = map.clamp(ki);
+        }
+        s.y.copy_from_slice(&self.start);
+        let steps = self.config.substeps;
+        let h = self.config.horizon_s / f64::from(steps);
+        let weights = &self.config.weights;
+        let nq = lay.nq();
+        let mut total = 0.0;
+        let mut sample = 0.0;
+        for _ in 0..steps {
+            rk4_step(&self.model, s, h);
+            // eq. (30): eta_0 |omega_0| + sum_i eta_i |qd_i|
+            sample = weights[0] * s.y[nq + 2].abs();
+            for i in 0..lay.n {
+                sample += weights[i + 1] * s.y[lay.qd(i)].abs();
+            }
+            total += sample;
+        }
+        match self.config.cost {
+            CostAggregate::Terminal => sample,
+            CostAggregate::Mean => total / f64::from(steps),
+        }
+    }
+}
+
+/// One classic Runge-Kutta 4 step of the model's equations of motion on `s.y` with the held `s.drive`.
+fn rk4_step(model: &Model, s: &mut Scratch, h: f64) {
+    let Scratch {
+        ws,
+        drive,
+        y,
+        stage,
+        k,
+    } = s;
+    model.derivatives(ws, y, drive, &mut k[0]);
+    for ((st, &yi), &ki) in stage.iter_mut().zip(y.iter()).zip(&k[0]) {
+        *st = yi + 0.5 * h * ki;
+    }
+    model.derivatives(ws, stage, drive, &mut k[1]);
+    for ((st, &yi), &ki) in stage.iter_mut().zip(y.iter()).zip(&k[1]) {
+        *st = yi + 0.5 * h * ki;
+    }
+    model.derivatives(ws, stage, drive, &mut k[2]);
+    for ((st, &yi), &ki) in stage.iter_mut().zip(y.iter()).zip(&k[2]) {
+        *st = yi + h * ki;
+    }
+    model.derivatives(ws, stage, drive, &mut k[3]);
+    for (j, yi) in y.iter_mut().enumerate() {
+        *yi += h / 6.0 * (k[0][j] + 2.0 * k[1][j] + 2.0 * k[2][j] + k[3][j]);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vsj_dynamics::Plant;
+
+    /// A post-impact measurement: the reference plant in direct mode, braked from the impact on, at `t`.
+    pub(crate) fn post_impact_outputs(t_end: f64) -> Outputs {
+        let params = Params {
+            stiffness_mode: StiffnessMode::Direct,
+            ..Params::default()
+        };
+        let mut plant = Plant::new(params, 0.0).unwrap();
+        let steps = (t_end / 0.01).round() as usize;
+        for j in 0..steps {
+            let t = j as f64 * 0.01;
+            plant.inputs_mut().brake.fill(t >= 2.0 - 1e-9);
+            plant.advance(0.01).unwrap();
+        }
+        plant.outputs()
+    }
+
+    #[test]
+    fn weights_are_validated() {
+        assert!(validate_weights(&[0.4, 0.3, 0.3], 2).is_ok());
+        assert_eq!(
+            validate_weights(&[0.5, 0.5], 2),
+            Err(RolloutError::WeightCount {
+                expected: 3,
+                actual: 2
+            })
+        );
+        assert!(matches!(
+            validate_weights(&[0.5, 0.6, -0.1], 2),
+            Err(RolloutError::Weight { index: 2, .. })
+        ));
+        assert!(matches!(
+            validate_weights(&[0.5, f64::NAN, 0.5], 2),
+            Err(RolloutError::Weight { index: 1, .. })
+        ));
+        assert!(matches!(
+            validate_weights(&[0.5, 0.3, 0.3], 2),
+            Err(RolloutError::WeightSum(_))
+        ));
+        assert!(validate_weights(&[0.5, 0.25, 0.25 + 5e-10], 2).is_ok());
+        let params = Params::default();
+        for bad in [
+            RolloutConfig {
+                horizon_s: 0.0,
+                ..RolloutConfig::default()
+            },
+            RolloutConfig {
+                horizon_s: f64::NAN,
+                ..RolloutConfig::default()
+            },
+            RolloutConfig {
+                substeps: 0,
+                ..RolloutConfig::default()
+            },
+            RolloutConfig {
+                weights: vec![1.0],
+                ..RolloutConfig::default()
+            },
+        ] {
+            assert!(StiffnessRollout::new(&params, bad).is_err());
+        }
+        assert!(serde_json::from_str::<RolloutConfig>(r#"{"horizon": 0.1}"#).is_err());
+    }
+
+    #[test]
+    fn measurement_is_validated_and_a_refusal_keeps_the_old_state() {
+        let mut rollout =
+            StiffnessRollout::new(&Params::default(), RolloutConfig::default()).unwrap();
+        let good = post_impact_outputs(2.3);
+        rollout.set_state(&good).unwrap();
+        let before = rollout.start_state().to_vec();
+        let mut short = good.clone();
+        short.qd.pop();
+        assert_eq!(
+            rollout.set_state(&short),
+            Err(MeasurementError::Length {
+                name: "qd",
+                expected: 2,
+                actual: 1
+            })
+        );
+        let mut nan = good.clone();
+        nan.theta_r[1] = f64::NAN;
+        assert_eq!(
+            rollout.set_state(&nan),
+            Err(MeasurementError::NonFinite {
+                name: "theta_r[1]".into()
+            })
+        );
+        let mut nan = good.clone();
+        nan.base_omega = f64::INFINITY;
+        assert!(rollout.set_state(&nan).is_err());
+        assert_eq!(rollout.start_state(), &before[..]);
+        assert!(rollout.cost(&[3000.0, 3000.0]).is_finite());
+    }
+
+    /// Independent check: the rollout's terminal cost at the plant's own stiffness equals eq. (30) on the
+    /// plant (adaptive DOPRI5, tight tolerances) advanced over the same horizon with the same inputs.
+    #[test]
+    fn terminal_cost_matches_the_plant() {
+        let measured = post_impact_outputs(2.3);
+        let config = RolloutConfig {
+            horizon_s: 0.1,
+            substeps: 100,
+            cost: CostAggregate::Terminal,
+            ..RolloutConfig::default()
+        };
+        let mut rollout = StiffnessRollout::new(&Params::default(), config.clone()).unwrap();
+        rollout.set_state(&measured).unwrap();
+        let k = [1200.0, 2500.0];
+        let predicted = rollout.cost(&k);
+
+        let mut params = Params {
+            stiffness_mode: StiffnessMode::Direct,
+            ..Params::default()
+        };
+        params.solver.rtol = 1e-11;
+        params.solver.atol = 1e-13;
+        let mut plant = Plant::new(params, 0.0).unwrap();
+        for j in 0..230 {
+            let t = j as f64 * 0.01;
+            plant.inputs_mut().brake.fill(t >= 2.0 - 1e-9);
+            plant.advance(0.01).unwrap();
+        }
+        plant.inputs_mut().k_cmd = k.to_vec();
+        plant.advance(0.1).unwrap();
+        let out = plant.outputs();
+        let w = &config.weights;
+        let actual = w[0] * out.base_omega.abs() + w[1] * out.qd[0].abs() + w[2] * out.qd[1].abs();
+        assert!(
+            (predicted - actual).abs() < 1e-6 * actual.max(1e-3),
+            "{predicted} vs {actual}"
+        );
+    }
+
+    #[test]
+    fn nan_costs_infinity_and_cost_depends_on_stiffness() {
+        let mut rollout =
+            StiffnessRollout::new(&Params::default(), RolloutConfig::default()).unwrap();
+        rollout.set_state(&post_impact_outputs(2.3)).unwrap();
+        assert_eq!(rollout.cost(&[f64::NAN, 1000.0]), f64::INFINITY);
+        assert_eq!(rollout.cost(&[1000.0]), f64::INFINITY);
+        let soft = rollout.cost(&[500.0, 500.0]);
+        let stiff = rollout.cost(&[3000.0, 3000.0]);
+        assert!(soft.is_finite() && stiff.is_finite() && soft != stiff);
+        // Out-of-range candidates are clamped like the plant does.
+        assert_eq!(rollout.cost(&[10.0, 1e6]), rollout.cost(&[500.0, 3000.0]));
+        // A state that blows the integrator up (absurd rates) is never best.
+        let mut wild = post_impact_outputs(2.3);
+        wild.qd = vec![1e200, -1e200];
+        rollout.set_state(&wild).unwrap();
+        let c = rollout.cost(&[3000.0, 3000.0]);
+        assert!(c == f64::INFINITY || c.is_finite());
+        assert!(!c.is_nan());
+    }
+
+    #[test]
+    fn parallel_evaluation_gives_the_serial_values() {
+        use rayon::prelude::*;
+        let mut rollout =
+            StiffnessRollout::new(&Params::default(), RolloutConfig::default()).unwrap();
+        rollout.set_state(&post_impact_outputs(2.2)).unwrap();
+        let candidates: Vec<[f64; 2]> = (0..64)
+            .map(|j| [500.0 + 39.0 * j as f64, 3000.0 - 30.0 * j as f64])
+            .collect();
+        let serial: Vec<f64> = candidates.iter().map(|k| rollout.cost(k)).collect();
+        let parallel: Vec<f64> = candidates.par_iter().map(|k| rollout.cost(k)).collect();
+        assert_eq!(serial, parallel);
+    }
+}

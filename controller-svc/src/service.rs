@@ -1,0 +1,475 @@
+//! The controller as a Zenoh service (SPEC.md §3): a queryable on `vsj/*/controller/step` (or one
+//! run's key), per-run policy state (`seq == 0` starts or resets a run), the `stiffness`,
+//! `telemetry` and `optimizer` publications, and the liveliness token.
+//!
+//! A bad request gets an `ErrorReply` through `reply_err` naming the problem; the service goes on
+//! serving every run. Replies and publications use the encoding the run's requests came in.
+
+use crate::policy::{
+    Command, FixedStiffness, FixedStiffnessConfig, Policy, PolicyError, SoftGrasp, SoftGraspConfig,
+};
+use anyhow::{anyhow, Context, Result};
+use serde::Deserialize;
+use std::collections::HashMap;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+use vsj_dynamics::plant::Outputs;
+use vsj_protocol::codec::{self, Encoding, Finite, WireError};
+use vsj_protocol::{
+    keys, ErrorCode, OptimizerSample, PlantState, StepReply, StepRequest, StiffnessSample,
+    Telemetry, VERSION,
+};
+use zenoh::query::Query;
+use zenoh::{Session, Wait};
+
+/// A loopback-friendly Zenoh configuration shared by the service and the orchestrator: peer mode,
+/// multicast scouting off, the given endpoints. A config file, when given, replaces all of it.
+pub fn zenoh_config(
+    listen: &[String],
+    connect: &[String],
+    file: Option<&Path>,
+) -> Result<zenoh::Config> {
+    if let Some(file) = file {
+        return zenoh::Config::from_file(file)
+            .map_err(|e| anyhow!("reading Zenoh config {}: {e}", file.display()));
+    }
+    let mut config = zenoh::Config::default();
+    let mut set = |key: &str, value: String| {
+        config
+            .insert_json5(key, &value)
+            .map_err(|e| anyhow!("Zenoh config {key} = {value}: {e}"))
+    };
+    set("mode", "\"peer\"".into())?;
+    set("scouting/multicast/enabled", "false".into())?;
+    set("listen/endpoints", serde_json::to_string(listen)?)?;
+    set("connect/endpoints", serde_json::to_string(connect)?)?;
+    Ok(config)
+}
+
+/// Which policy the service runs for every run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PolicyKind {
+    /// the paper's self-learning soft grasp
+    SoftGrasp,
+    /// the fixed-stiffness baseline
+    Fixed,
+}
+
+impl std::str::FromStr for PolicyKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "soft-grasp" => Ok(Self::SoftGrasp),
+            "fixed" => Ok(Self::Fixed),
+            other => Err(format!("unknown policy {other:?}: use soft-grasp or fixed")),
+        }
+    }
+}
+
+/// The service's configuration file (TOML): one table per policy.
+#[derive(Clone, Debug, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Settings {
+    /// `[soft_grasp]`
+    pub soft_grasp: SoftGraspConfig,
+    /// `[fixed]`
+    pub fixed: FixedStiffnessConfig,
+}
+
+impl Settings {
+    /// Reads and validates a settings file; errors name the line.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let settings: Settings = toml::from_str(&text).map_err(|e| {
+            let line = e
+                .span()
+                .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+            anyhow!(
+                "{}{}: {}",
+                path.display(),
+                line.map(|l| format!(", line {l}")).unwrap_or_default(),
+                e.message()
+            )
+        })?;
+        // Build both policies once, so that bad settings fail at start-up, not mid-run.
+        settings.policy(PolicyKind::SoftGrasp)?;
+        settings.policy(PolicyKind::Fixed)?;
+        Ok(settings)
+    }
+
+    /// A fresh policy of `kind`.
+    pub fn policy(&self, kind: PolicyKind) -> Result<Box<dyn Policy + Send>> {
+        Ok(match kind {
+            PolicyKind::SoftGrasp => Box::new(
+                SoftGrasp::new(self.soft_grasp.clone())
+                    .map_err(|e| anyhow!("soft-grasp settings: {e}"))?,
+            ),
+            PolicyKind::Fixed => Box::new(
+                FixedStiffness::new(self.fixed.clone())
+                    .map_err(|e| anyhow!("fixed settings: {e}"))?,
+            ),
+        })
+    }
+}
+
+/// The plant outputs of a wire state.
+pub fn outputs_of(state: &PlantState, contact: bool) -> Outputs {
+    Outputs {
+        base_x: state.base_x,
+        base_y: state.base_y,
+        base_theta: state.base_theta,
+        base_vx: state.base_vx,
+        base_vy: state.base_vy,
+        base_omega: state.base_omega,
+        q: state.q.clone(),
+        qd: state.qd.clone(),
+        theta_d: state.theta_d.clone(),
+        theta_d_dot: state.theta_d_dot.clone(),
+        theta_r: state.theta_r.clone(),
+        theta_r_dot: state.theta_r_dot.clone(),
+        k: state.k.clone(),
+        deflection: state.deflection.clone(),
+        tau_spring: state.tau_spring.clone(),
+        tau_resist: state.tau_R.clone(),
+        ee_x: state.ee_x,
+        ee_y: state.ee_y,
+        ee_vx: state.ee_vx,
+        ee_vy: state.ee_vy,
+        momentum_px: state.momentum_px,
+        momentum_py: state.momentum_py,
+        momentum_l: state.momentum_l,
+        energy: state.energy,
+        contact,
+    }
+}
+
+fn reply_of(seq: u64, c: Command) -> StepReply {
+    StepReply {
+        version: VERSION,
+        seq,
+        tau_d: c.tau_d,
+        brake: c.brake,
+        tau_r: c.tau_r,
+        k_cmd: c.k_cmd,
+        k_desired: c.k_desired,
+        theta_r_desired: c.theta_r_desired,
+        stats: c.stats.map(|s| vsj_protocol::OptimizerStats {
+            fitness: s.fitness,
+            generations: s.generations,
+            evaluations: s.evaluations,
+            solve_us: s.solve_us,
+        }),
+    }
+}
+
+/// One run's controller state.
+struct Run {
+    policy: Box<dyn Policy + Send>,
+    next_seq: u64,
+    encoding: Encoding,
+}
+
+/// The service: policy factory, per-run state, and counters.
+pub struct Service {
+    settings: Settings,
+    kind: PolicyKind,
+    runs: HashMap<String, Run>,
+    /// requests refused so far
+    pub refusals: u64,
+    /// requests answered so far
+    pub served: u64,
+}
+
+/// What to send back for one request.
+pub enum Answer {
+    /// a command for `run`, in the request's encoding
+    #[allow(missing_docs)]
+    Reply {
+        run: String,
+        reply: StepReply,
+        request: StepRequest,
+        encoding: Encoding,
+    },
+    /// an error reply, in the request's encoding
+    #[allow(missing_docs)]
+    Refuse {
+        error: ErrorReplyOut,
+        encoding: Encoding,
+    },
+}
+
+/// An error reply, encoded and ready.
+pub struct ErrorReplyOut {
+    /// the request's seq, or 0 when it could not be decoded
+    pub seq: u64,
+    /// code and message
+    pub error: WireError,
+}
+
+fn policy_code(e: &PolicyError) -> ErrorCode {
+    match e {
+        PolicyError::Measurement(m) => {
+            let text = m.to_string();
+            if text.contains("finite") {
+                ErrorCode::NonFinite
+            } else {
+                ErrorCode::Length
+            }
+        }
+        PolicyError::Time { .. } => ErrorCode::NonFinite,
+        _ => ErrorCode::Internal,
+    }
+}
+
+impl Service {
+    /// A service running `kind` for every run.
+    pub fn new(settings: Settings, kind: PolicyKind) -> Result<Self> {
+        settings.policy(kind)?;
+        Ok(Self {
+            settings,
+            kind,
+            runs: HashMap::new(),
+            refusals: 0,
+            served: 0,
+        })
+    }
+
+    /// Handles one request addressed to the key of `key_run`. Never panics.
+    pub fn handle(&mut self, key_run: &str, payload: &[u8], encoding: Encoding) -> Answer {
+        let refuse = |seq: u64, error: WireError| Answer::Refuse {
+            error: ErrorReplyOut { seq, error },
+            encoding,
+        };
+        let request = match codec::decode_request(payload, encoding, None) {
+            Ok(r) => r,
+            Err((seq, error)) => {
+                self.refusals += 1;
+                return refuse(seq, error);
+            }
+        };
+        let seq = request.seq;
+        if request.run != key_run {
+            self.refusals += 1;
+            return refuse(
+                seq,
+                WireError::new(
+                    ErrorCode::Run,
+                    format!(
+                        "request run {:?} differs from the key's run {key_run:?}",
+                        request.run
+                    ),
+                ),
+            );
+        }
+        if seq == 0 {
+            match self.settings.policy(self.kind) {
+                Ok(policy) => {
+                    self.runs.insert(
+                        key_run.to_string(),
+                        Run {
+                            policy,
+                            next_seq: 0,
+                            encoding,
+                        },
+                    );
+                }
+                Err(e) => {
+                    self.refusals += 1;
+                    return refuse(seq, WireError::new(ErrorCode::Internal, e.to_string()));
+                }
+            }
+        }
+        let Some(run) = self.runs.get_mut(key_run) else {
+            self.refusals += 1;
+            return refuse(seq, WireError::new(ErrorCode::Sequence, format!("run {key_run:?} has not started: its first request must have seq 0, got {seq}")));
+        };
+        if seq != run.next_seq {
+            self.refusals += 1;
+            return refuse(
+                seq,
+                WireError::new(
+                    ErrorCode::Sequence,
+                    format!(
+                        "expected seq {} in run {key_run:?}, got {seq}",
+                        run.next_seq
+                    ),
+                ),
+            );
+        }
+        let measured = outputs_of(&request.state, request.contact);
+        let outcome = catch_unwind(AssertUnwindSafe(|| {
+            run.policy
+                .step(request.t, request.dt, request.contact, &measured)
+        }));
+        let command = match outcome {
+            Ok(Ok(c)) => c,
+            Ok(Err(e)) => {
+                self.refusals += 1;
+                return refuse(seq, WireError::new(policy_code(&e), e.to_string()));
+            }
+            Err(_) => {
+                self.runs.remove(key_run);
+                self.refusals += 1;
+                return refuse(
+                    seq,
+                    WireError::new(
+                        ErrorCode::Internal,
+                        "the policy failed internally; the run was reset (start again with seq 0)",
+                    ),
+                );
+            }
+        };
+        let reply = reply_of(seq, command);
+        if let Some(field) = reply.first_non_finite() {
+            self.refusals += 1;
+            return refuse(
+                seq,
+                WireError::new(
+                    ErrorCode::Internal,
+                    format!("the policy produced a non-finite {field}"),
+                ),
+            );
+        }
+        run.next_seq = seq + 1;
+        run.encoding = encoding;
+        self.served += 1;
+        Answer::Reply {
+            run: key_run.to_string(),
+            reply,
+            request,
+            encoding,
+        }
+    }
+}
+
+fn answer(session: &Session, query: &Query, answer: Answer) -> Result<()> {
+    match answer {
+        Answer::Reply {
+            run,
+            reply,
+            request,
+            encoding,
+        } => {
+            let bytes = codec::encode(&reply, encoding).map_err(|e| anyhow!("{e}"))?;
+            query
+                .reply(query.key_expr().clone(), bytes)
+                .encoding(encoding.mime())
+                .wait()
+                .map_err(|e| anyhow!("reply: {e}"))?;
+            let sample = StiffnessSample {
+                version: VERSION,
+                run: run.clone(),
+                seq: reply.seq,
+                t: request.t,
+                k_actual: request.state.k.clone(),
+                k_desired: reply.k_desired.clone(),
+            };
+            let put = |key: String, bytes: Vec<u8>| {
+                session
+                    .put(key, bytes)
+                    .encoding(encoding.mime())
+                    .wait()
+                    .map_err(|e| anyhow!("publish: {e}"))
+            };
+            put(
+                keys::stiffness(&run),
+                codec::encode(&sample, encoding).map_err(|e| anyhow!("{e}"))?,
+            )?;
+            if let Some(stats) = reply.stats {
+                let o = OptimizerSample {
+                    t: request.t,
+                    best_fitness: stats.fitness,
+                    generations: stats.generations,
+                    evaluations: stats.evaluations,
+                    solve_us: stats.solve_us,
+                };
+                put(
+                    keys::optimizer(&run),
+                    codec::encode(&o, encoding).map_err(|e| anyhow!("{e}"))?,
+                )?;
+            }
+            let telemetry = Telemetry {
+                version: VERSION,
+                run: run.clone(),
+                seq: reply.seq,
+                t: request.t,
+                state: request.state,
+                command: reply,
+            };
+            put(
+                keys::telemetry(&run),
+                codec::encode(&telemetry, encoding).map_err(|e| anyhow!("{e}"))?,
+            )?;
+        }
+        Answer::Refuse { error, encoding } => {
+            let bytes = codec::encode(&error.error.reply(error.seq), encoding)
+                .map_err(|e| anyhow!("{e}"))?;
+            query
+                .reply_err(bytes)
+                .encoding(encoding.mime())
+                .wait()
+                .map_err(|e| anyhow!("reply_err: {e}"))?;
+        }
+    }
+    Ok(())
+}
+
+/// Serves until `stop` is set. `run` limits the service to one run id; None serves them all.
+pub fn serve(
+    session: &Session,
+    service: &mut Service,
+    run: Option<&str>,
+    stop: Arc<AtomicBool>,
+) -> Result<()> {
+    let step_key = run
+        .map(keys::step)
+        .unwrap_or_else(|| keys::STEP_ALL_RUNS.to_string());
+    let alive_key = run.map(keys::alive).unwrap_or_else(|| keys::alive("*"));
+    let queryable = session
+        .declare_queryable(&step_key)
+        .wait()
+        .map_err(|e| anyhow!("declaring {step_key}: {e}"))?;
+    let _token = session
+        .liveliness()
+        .declare_token(&alive_key)
+        .wait()
+        .map_err(|e| anyhow!("declaring {alive_key}: {e}"))?;
+    eprintln!("controller-svc: serving {step_key}");
+    while !stop.load(Ordering::Relaxed) {
+        let query = match queryable.recv_timeout(Duration::from_millis(100)) {
+            Ok(Some(q)) => q,
+            Ok(None) => continue,
+            Err(e) => return Err(anyhow!("queryable closed: {e}")),
+        };
+        let key = query.key_expr().as_str().to_string();
+        let encoding = query
+            .encoding()
+            .map_or(Encoding::Bincode, |e| Encoding::from_mime(&e.to_string()));
+        let payload = query
+            .payload()
+            .map(|p| p.to_bytes().into_owned())
+            .unwrap_or_default();
+        let result = match keys::run_of(&key) {
+            Some(key_run) => service.handle(key_run, &payload, encoding),
+            None => Answer::Refuse {
+                error: ErrorReplyOut {
+                    seq: 0,
+                    error: WireError::new(ErrorCode::Run, format!("key {key} names no run")),
+                },
+                encoding,
+            },
+        };
+        if let Err(e) = answer(session, &query, result) {
+            eprintln!("controller-svc: could not answer on {key}: {e:#}");
+        }
+    }
+    eprintln!(
+        "controller-svc: stopping ({} requests served, {} refused)",
+        service.served, service.refusals
+    );
+    Ok(())
+}

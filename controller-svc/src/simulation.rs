@@ -1,0 +1,209 @@
+//! A policy in closed loop with the in-process physics crate, with no transport in between: the reference loop
+//! that tests, examples and benchmarks share (the orchestrator does the same over FMI and Zenoh).
+
+use thiserror::Error;
+use vsj_dynamics::{Outputs, Params, Plant, StepError};
+
+use crate::metrics::Trajectory;
+use crate::policy::{Command, Policy, PolicyError};
+
+/// Why a closed-loop run stopped.
+#[derive(Debug, Error)]
+pub enum SimulationError {
+    /// The plant parameters are invalid.
+    #[error("plant: {0}")]
+    Params(#[from] vsj_dynamics::ParamError),
+    /// The plant refused a step.
+    #[error("plant step at t = {t} s: {source}")]
+    Plant {
+        /// s
+        t: f64,
+        /// The plant's error.
+        source: StepError,
+    },
+    /// The policy refused a step.
+    #[error("policy step at t = {t} s: {source}")]
+    Policy {
+        /// s
+        t: f64,
+        /// The policy's error.
+        source: PolicyError,
+    },
+}
+
+/// One communication point of a run: the outputs at `t` and the command computed from them.
+#[derive(Clone, Debug)]
+pub struct Sample {
+    /// s
+    pub t: f64,
+    /// Plant outputs at `t`.
+    pub outputs: Outputs,
+    /// The command held over `[t, t + dt)`; `None` at the final point.
+    pub command: Option<Command>,
+}
+
+/// Runs `policy` against a plant built from `plant_params` for `steps` steps of `dt` (s) from t = 0, in lockstep
+/// (read outputs, step the policy, set the inputs, advance), and returns every communication point, the final
+/// one included (`steps + 1` samples).
+pub fn run_closed_loop(
+    policy: &mut dyn Policy,
+    plant_params: Params,
+    steps: usize,
+    dt: f64,
+) -> Result<Vec<Sample>, SimulationError> {
+    let mut plant = Plant::new(plant_params, 0.0)?;
+    policy.reset();
+    let mut samples = Vec::with_capacity(steps + 1);
+    for j in 0..steps {
+        let t = j as f64 * dt;
+        let outputs = plant.outputs();
+        let command = policy
+            .step(t, dt, outputs.contact, &outputs)
+            .map_err(|source| SimulationError::Policy { t, source })?;
+        let inputs = plant.inputs_mut();
+        inputs.tau_d.clone_from(&command.tau_d);
+        inputs.tau_r.clone_from(&command.tau_r);
+        inputs.k_cmd.clone_from(&command.k_cmd);
+        inputs.brake.clone_from(&command.brake);
+        plant
+            .advance(dt)
+            .map_err(|source| SimulationError::Plant { t, source })?;
+        samples.push(Sample {
+            t,
+            outputs,
+            command: Some(command),
+        });
+    }
+    samples.push(Sample {
+        t: steps as f64 * dt,
+        outputs: plant.outputs(),
+        command: None,
+    });
+    Ok(samples)
+}
+
+/// The metric signals of a run.
+pub fn trajectory(samples: &[Sample]) -> Trajectory {
+    let n = samples.first().map_or(0, |s| s.outputs.q.len());
+    let mut trajectory = Trajectory::new(n);
+    for s in samples {
+        trajectory.push(s.t, s.outputs.base_omega, &s.outputs.qd, &s.outputs.k);
+    }
+    trajectory
+}
+
+/// One adjustment motor `J_r thdd + phi_r thd = tau - tau_R(theta_r, s(t))` (SPEC.md §1) under ABSMC, with
+/// inelastic stops at `[0, theta_r_max]`, integrated by RK4 at `control_dt / substeps` with the controller's
+/// torque held over each control step. The deflection `s(t)` (rad) is a given signal: it makes `tau_R` a
+/// disturbance the controller does not know.
+pub struct AdjustMotorRig<'a> {
+    /// The true motor: its `jr` and `phir` are used.
+    pub joint: &'a vsj_dynamics::params::JointParams,
+    /// The stiffness map (for `tau_R` and the stops).
+    pub map: &'a vsj_dynamics::StiffnessMap,
+    /// Control period, s.
+    pub control_dt: f64,
+    /// RK4 steps per control period.
+    pub substeps: usize,
+}
+
+/// The sampled record of an [`AdjustMotorRig`] run, one entry per control step.
+#[derive(Clone, Debug, Default)]
+pub struct MotorRecord {
+    /// s
+    pub t: Vec<f64>,
+    /// measured theta_r, rad
+    pub theta: Vec<f64>,
+    /// the step target theta_r,desired, rad
+    pub target: Vec<f64>,
+    /// the controller's e = theta_r - theta_rd (filtered reference), rad
+    pub error: Vec<f64>,
+    /// torque held over the step, N m
+    pub torque: Vec<f64>,
+}
+
+impl AdjustMotorRig<'_> {
+    /// Runs `absmc` for `duration` s from rest at `theta0`, tracking `target(t)` under deflection `s(t)`.
+    pub fn run(
+        &self,
+        absmc: &mut crate::absmc::Absmc,
+        theta0: f64,
+        duration: f64,
+        target: &dyn Fn(f64) -> f64,
+        deflection: &dyn Fn(f64) -> f64,
+    ) -> Result<MotorRecord, crate::absmc::AbsmcError> {
+        let (jr, phir) = (self.joint.jr, self.joint.phir);
+        let top = self.map.theta_r_max();
+        let h = self.control_dt / self.substeps as f64;
+        let accel = |t: f64, x: [f64; 2], tau: f64| -> [f64; 2] {
+            let net = tau - self.map.resistance_torque(x[0], deflection(t)) - phir * x[1];
+            // On a stop while pushing outward: held (inelastic stop).
+            if (x[0] <= 0.0 && net <= 0.0 && x[1] <= 0.0)
+                || (x[0] >= top && net >= 0.0 && x[1] >= 0.0)
+            {
+                [0.0, 0.0]
+            } else {
+                [x[1], net / jr]
+            }
+        };
+        let mut x = [theta0, 0.0];
+        let mut record = MotorRecord::default();
+        let steps = (duration / self.control_dt).round() as usize;
+        for j in 0..steps {
+            let t = j as f64 * self.control_dt;
+            let goal = target(t);
+            let tau = absmc.update(self.control_dt, x[0], x[1], goal)?;
+            record.t.push(t);
+            record.theta.push(x[0]);
+            record.target.push(goal);
+            record.error.push(absmc.last_terms().error);
+            record.torque.push(tau);
+            for m in 0..self.substeps {
+                let ts = t + m as f64 * h;
+                let k1 = accel(ts, x, tau);
+                let k2 = accel(
+                    ts + 0.5 * h,
+                    [x[0] + 0.5 * h * k1[0], x[1] + 0.5 * h * k1[1]],
+                    tau,
+                );
+                let k3 = accel(
+                    ts + 0.5 * h,
+                    [x[0] + 0.5 * h * k2[0], x[1] + 0.5 * h * k2[1]],
+                    tau,
+                );
+                let k4 = accel(ts + h, [x[0] + h * k3[0], x[1] + h * k3[1]], tau);
+                for i in 0..2 {
+                    x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+                }
+                if x[0] < 0.0 {
+                    x = [0.0, x[1].max(0.0)];
+                } else if x[0] > top {
+                    x = [top, x[1].min(0.0)];
+                }
+            }
+        }
+        Ok(record)
+    }
+}
+
+/// Length of [`sweep_target`], s.
+pub const SWEEP_DURATION_S: f64 = 30.0;
+
+/// The reference sweep of the ABSMC tests and figures, for a motor whose upper stop is `top` (rad): steps to
+/// 0.25, 0.75, 1, 0 and 0.5 `top` every 3 s (both stops included), a 0.25 Hz sinusoid of amplitude 0.3 `top`
+/// about 0.5 `top` from 15 s to 25 s, and a final hold at 0.4 `top` from 25 s to 30 s.
+pub fn sweep_target(top: f64, t: f64) -> f64 {
+    const STEPS: [f64; 5] = [0.25, 0.75, 1.0, 0.0, 0.5];
+    if t < 15.0 {
+        top * STEPS[((t / 3.0) as usize).min(4)]
+    } else if t < 25.0 {
+        top * (0.5 + 0.3 * (2.0 * std::f64::consts::PI * 0.25 * (t - 15.0)).sin())
+    } else {
+        0.4 * top
+    }
+}
+
+/// The spring deflection that drives `tau_R` in the sweep: `s(t) = 0.05 + 0.03 sin(4 pi t)` rad.
+pub fn sweep_deflection(t: f64) -> f64 {
+    0.05 + 0.03 * (2.0 * std::f64::consts::PI * 2.0 * t).sin()
+}

@@ -1,0 +1,16 @@
+//! The co-simulation master (SPEC.md §5): loads any FMI 2.0 Co-Simulation FMU with the `fmi`
+//! crate, asks a controller over Zenoh for each communication step's command, and steps both in
+//! lockstep. It writes trajectories, metrics and plots.
+//!
+//! It contains no physics and no control law: the FMU and the controller are both replaceable.
+
+pub mod app;
+pub mod fmu;
+pub mod link;
+pub mod lockstep;
+pub mod metrics;
+pub mod monitor;
+pub mod plots;
+pub mod process;
+pub mod record;
+pub mod scenario;

@@ -1,0 +1,198 @@
+//! The controller side, over Zenoh: session configuration, the liveliness watch, and one
+//! query per step on a reused `Querier`.
+
+use anyhow::{anyhow, Context, Result};
+use std::time::{Duration, Instant};
+use thiserror::Error;
+use vsj_protocol::codec::{self, Encoding};
+use vsj_protocol::{keys, ErrorReply, StepReply, StepRequest};
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::pubsub::Subscriber;
+use zenoh::query::Querier;
+use zenoh::sample::{Sample, SampleKind};
+use zenoh::{Session, Wait};
+
+pub use controller::service::zenoh_config;
+
+pub fn open(config: zenoh::Config) -> Result<Session> {
+    zenoh::open(config)
+        .wait()
+        .map_err(|e| anyhow!("opening the Zenoh session: {e}"))
+}
+
+/// Why a step got no command.
+#[derive(Debug, Error)]
+pub enum LinkError {
+    #[error(
+        "the controller for run {run:?} went away (its liveliness token was withdrawn) at t = {t}"
+    )]
+    Lost { run: String, t: f64 },
+    #[error("the controller did not answer the request at t = {t} within {timeout_ms} ms")]
+    Timeout { t: f64, timeout_ms: u64 },
+    #[error("the controller refused the request at t = {t}: {code}: {message}")]
+    Refused {
+        t: f64,
+        code: String,
+        message: String,
+    },
+    #[error("the controller's reply at t = {t} is invalid: {0}", t = .1)]
+    BadReply(String, f64),
+    #[error("transport error: {0}")]
+    Transport(String),
+}
+
+/// A controller reachable on `vsj/{run}/controller/step`.
+pub struct Controller {
+    run: String,
+    querier: Querier<'static>,
+    liveliness: Subscriber<FifoChannelHandler<Sample>>,
+    encoding: Encoding,
+    timeout: Duration,
+}
+
+impl Controller {
+    /// Waits up to `wait` for the controller's liveliness token, then prepares the querier.
+    pub fn connect(
+        session: &Session,
+        run: &str,
+        encoding: Encoding,
+        timeout: Duration,
+        wait: Duration,
+    ) -> Result<Self> {
+        keys::validate_run(run).map_err(|e| anyhow!(e))?;
+        let liveliness = session
+            .liveliness()
+            .declare_subscriber(keys::alive(run))
+            .history(true)
+            .wait()
+            .map_err(|e| anyhow!("watching the controller's liveliness: {e}"))?;
+        let deadline = Instant::now() + wait;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match liveliness.recv_timeout(left.max(Duration::from_millis(1))) {
+                Ok(Some(sample)) if sample.kind() == SampleKind::Put => break,
+                Ok(Some(_)) => continue,
+                Ok(None) | Err(_) if Instant::now() >= deadline => {
+                    return Err(anyhow!(
+                        "no controller answered on {} within {} ms (no liveliness token on {})",
+                        keys::step(run),
+                        wait.as_millis(),
+                        keys::alive(run)
+                    ))
+                }
+                _ => continue,
+            }
+        }
+        let querier = session
+            .declare_querier(keys::step(run))
+            .timeout(timeout)
+            .wait()
+            .map_err(|e| anyhow!("declaring the querier: {e}"))
+            .context("connecting to the controller")?;
+        // The token may precede the queryable's declaration on the wire: wait until it matches.
+        let deadline = Instant::now() + wait;
+        while !querier
+            .matching_status()
+            .wait()
+            .map(|s| s.matching())
+            .unwrap_or(false)
+        {
+            if Instant::now() >= deadline {
+                return Err(anyhow!(
+                    "the controller's liveliness token is up, but no queryable serves {}",
+                    keys::step(run)
+                ));
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        Ok(Self {
+            run: run.to_string(),
+            querier,
+            liveliness,
+            encoding,
+            timeout,
+        })
+    }
+
+    fn check_alive(&self, t: f64) -> Result<(), LinkError> {
+        while let Ok(Some(sample)) = self.liveliness.try_recv() {
+            if sample.kind() == SampleKind::Delete {
+                return Err(LinkError::Lost {
+                    run: self.run.clone(),
+                    t,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// One request, one reply (or a clear error). Never waits past the timeout.
+    pub fn step(&self, request: &StepRequest, joints: usize) -> Result<StepReply, LinkError> {
+        let t = request.t;
+        self.check_alive(t)?;
+        let payload = codec::encode(request, self.encoding)
+            .map_err(|e| LinkError::Transport(e.to_string()))?;
+        let replies = self
+            .querier
+            .get()
+            .payload(payload)
+            .encoding(self.encoding.mime())
+            .wait()
+            .map_err(|e| LinkError::Transport(e.to_string()))?;
+        let deadline = Instant::now() + self.timeout;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            let reply = match replies.recv_timeout(left) {
+                Ok(Some(reply)) => reply,
+                // the channel closes when the query is finalised without (more) replies
+                Ok(None) | Err(_) => {
+                    self.check_alive(t)?;
+                    if Instant::now() < deadline {
+                        // No queryable matched (e.g. the controller just died): look again briefly.
+                        std::thread::sleep(Duration::from_millis(20));
+                        self.check_alive(t)?;
+                    }
+                    return Err(LinkError::Timeout {
+                        t,
+                        timeout_ms: self.timeout.as_millis() as u64,
+                    });
+                }
+            };
+            match reply.result() {
+                Ok(sample) => {
+                    let encoding = Encoding::from_mime(&sample.encoding().to_string());
+                    let bytes = sample.payload().to_bytes();
+                    let reply =
+                        codec::decode_reply(&bytes, encoding, joints, &request.state.theta_r)
+                            .map_err(|e| LinkError::BadReply(e.to_string(), t))?;
+                    if reply.seq != request.seq {
+                        return Err(LinkError::BadReply(
+                            format!(
+                                "reply seq {} answers request seq {}",
+                                reply.seq, request.seq
+                            ),
+                            t,
+                        ));
+                    }
+                    return Ok(reply);
+                }
+                Err(err) => {
+                    let encoding = Encoding::from_mime(&err.encoding().to_string());
+                    let bytes = err.payload().to_bytes();
+                    return Err(match codec::decode::<ErrorReply>(&bytes, encoding) {
+                        Ok(e) => LinkError::Refused {
+                            t,
+                            code: e.code,
+                            message: e.message,
+                        },
+                        Err(_) => LinkError::Refused {
+                            t,
+                            code: "unknown".into(),
+                            message: String::from_utf8_lossy(&bytes).into_owned(),
+                        },
+                    });
+                }
+            }
+        }
+    }
+}

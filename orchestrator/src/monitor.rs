@@ -1,0 +1,43 @@
+//! `orchestrator monitor`: a live line per stiffness sample of a run.
+
+use crate::app::Network;
+use crate::link;
+use anyhow::{anyhow, Result};
+use vsj_protocol::codec::{self, Encoding};
+use vsj_protocol::{keys, StiffnessSample};
+use zenoh::Wait;
+
+pub fn run(net: &Network, count: Option<u64>) -> Result<()> {
+    let connect = if net.connect.is_empty() && net.listen.is_empty() {
+        vec!["tcp/127.0.0.1:7447".to_string()]
+    } else {
+        net.connect.clone()
+    };
+    let session = link::open(link::zenoh_config(
+        &net.listen,
+        &connect,
+        net.zenoh_config.as_deref(),
+    )?)?;
+    let key = keys::stiffness(&net.run);
+    let subscriber = session
+        .declare_subscriber(&key)
+        .wait()
+        .map_err(|e| anyhow!("subscribing to {key}: {e}"))?;
+    eprintln!("listening on {key}");
+    let mut seen = 0;
+    while count.is_none_or(|c| seen < c) {
+        let sample = subscriber
+            .recv()
+            .map_err(|e| anyhow!("subscription ended: {e}"))?;
+        let encoding = Encoding::from_mime(&sample.encoding().to_string());
+        match codec::decode::<StiffnessSample>(&sample.payload().to_bytes(), encoding) {
+            Ok(s) => println!(
+                "seq {:>5}  t {:>8.3}  k {:?}  k_desired {:?}",
+                s.seq, s.t, s.k_actual, s.k_desired
+            ),
+            Err(e) => eprintln!("undecodable sample on {key}: {e}"),
+        }
+        seen += 1;
+    }
+    Ok(())
+}

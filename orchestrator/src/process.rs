@@ -1,0 +1,73 @@
+//! Spawning controller-svc on a free loopback port, and stopping it by its PID.
+
+use anyhow::{anyhow, Context, Result};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+
+/// A child process that is killed and reaped when dropped.
+pub struct ChildGuard {
+    pub child: Child,
+    pub endpoint: String,
+}
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// The controller-svc binary: $VSJ_CONTROLLER_SVC, else next to this executable, else on PATH.
+pub fn controller_binary() -> PathBuf {
+    if let Some(p) = std::env::var_os("VSJ_CONTROLLER_SVC") {
+        return PathBuf::from(p);
+    }
+    let sibling = std::env::current_exe().ok().and_then(|e| {
+        let dir = e.parent()?;
+        // test binaries live in target/<profile>/deps
+        [
+            dir.join("controller-svc"),
+            dir.parent()?.join("controller-svc"),
+        ]
+        .into_iter()
+        .find(|p| p.exists())
+    });
+    sibling.unwrap_or_else(|| PathBuf::from("controller-svc"))
+}
+
+/// A loopback TCP port that was free a moment ago.
+pub fn free_port() -> Result<u16> {
+    let listener =
+        std::net::TcpListener::bind("127.0.0.1:0").context("finding a free loopback port")?;
+    Ok(listener.local_addr()?.port())
+}
+
+/// Starts controller-svc listening on a fresh loopback port with `policy` and `config`.
+pub fn spawn_controller(
+    policy: &str,
+    config: Option<&Path>,
+    log: Option<&Path>,
+) -> Result<ChildGuard> {
+    let port = free_port()?;
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let binary = controller_binary();
+    let mut cmd = Command::new(&binary);
+    cmd.args(["--listen", &endpoint, "--policy", policy])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null());
+    if let Some(config) = config {
+        cmd.arg("--config").arg(config);
+    }
+    match log {
+        Some(path) => {
+            let file = std::fs::File::create(path)
+                .with_context(|| format!("creating {}", path.display()))?;
+            cmd.stderr(file);
+        }
+        None => {
+            cmd.stderr(Stdio::inherit());
+        }
+    }
+    let child = cmd.spawn().map_err(|e| anyhow!("starting the controller {}: {e} (build it with cargo build --release -p controller-svc, or set VSJ_CONTROLLER_SVC)", binary.display()))?;
+    Ok(ChildGuard { child, endpoint })
+}

@@ -1,0 +1,178 @@
+//! The recorded trajectory and its CSV form: `time`, every FMU output under its FMU name, then
+//! each command field as `cmd.<field>[i]`. Numbers are written in shortest round-trip form.
+
+use anyhow::{Context, Result};
+use std::path::Path;
+use vsj_protocol::StepReply;
+
+/// The command fields recorded per joint, in column order.
+pub const COMMAND_COLUMNS: [&str; 6] = [
+    "tau_d",
+    "brake",
+    "tau_r",
+    "k_cmd",
+    "k_desired",
+    "theta_r_desired",
+];
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Row {
+    pub time: f64,
+    pub outputs: Vec<f64>,
+    /// per COMMAND_COLUMNS x joint, None where no command was sent (the last point)
+    pub command: Option<Vec<f64>>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trajectory {
+    pub outputs: Vec<String>,
+    /// joints of the command columns; None when no controller ran
+    pub joints: Option<usize>,
+    pub rows: Vec<Row>,
+}
+
+impl Trajectory {
+    pub fn new(outputs: Vec<String>, joints: Option<usize>) -> Self {
+        Self {
+            outputs,
+            joints,
+            rows: vec![],
+        }
+    }
+
+    pub fn push(&mut self, time: f64, outputs: &[f64], reply: Option<&StepReply>) {
+        let command = reply.map(|r| {
+            let mut c = vec![];
+            let bools: Vec<f64> = r.brake.iter().map(|&b| if b { 1.0 } else { 0.0 }).collect();
+            for field in [
+                &r.tau_d,
+                &bools,
+                &r.tau_r,
+                &r.k_cmd,
+                &r.k_desired,
+                &r.theta_r_desired,
+            ] {
+                c.extend_from_slice(field);
+            }
+            c
+        });
+        self.rows.push(Row {
+            time,
+            outputs: outputs.to_vec(),
+            command,
+        });
+    }
+
+    pub fn command_columns(&self) -> Vec<String> {
+        let Some(n) = self.joints else { return vec![] };
+        COMMAND_COLUMNS
+            .iter()
+            .flat_map(|f| (1..=n).map(move |i| format!("cmd.{f}[{i}]")))
+            .collect()
+    }
+
+    pub fn header(&self) -> Vec<String> {
+        let mut h = vec!["time".to_string()];
+        h.extend(self.outputs.iter().cloned());
+        h.extend(self.command_columns());
+        h
+    }
+
+    /// A column by its CSV name (NaN where a command is absent).
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        if name == "time" {
+            return Some(self.rows.iter().map(|r| r.time).collect());
+        }
+        if let Some(i) = self.outputs.iter().position(|o| o == name) {
+            return Some(self.rows.iter().map(|r| r.outputs[i]).collect());
+        }
+        let i = self.command_columns().iter().position(|c| c == name)?;
+        Some(
+            self.rows
+                .iter()
+                .map(|r| r.command.as_ref().map_or(f64::NAN, |c| c[i]))
+                .collect(),
+        )
+    }
+
+    pub fn write_csv(&self, path: &Path) -> Result<()> {
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+        let mut w =
+            csv::Writer::from_path(path).with_context(|| format!("writing {}", path.display()))?;
+        w.write_record(self.header())?;
+        let width = self.command_columns().len();
+        for row in &self.rows {
+            let mut record: Vec<String> = Vec::with_capacity(1 + row.outputs.len() + width);
+            record.push(row.time.to_string());
+            record.extend(row.outputs.iter().map(|v| v.to_string()));
+            match &row.command {
+                Some(c) => record.extend(c.iter().map(|v| v.to_string())),
+                None => record.extend(std::iter::repeat_n(String::new(), width)),
+            }
+            w.write_record(&record)?;
+        }
+        w.flush()?;
+        Ok(())
+    }
+
+    /// Reads a CSV written by `write_csv` (numbers only; empty cells become NaN).
+    pub fn read_csv_columns(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
+        let mut r =
+            csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
+        let header: Vec<String> = r.headers()?.iter().map(String::from).collect();
+        let mut rows = vec![];
+        for record in r.records() {
+            let record = record?;
+            rows.push(
+                record
+                    .iter()
+                    .map(|c| {
+                        if c.is_empty() {
+                            f64::NAN
+                        } else {
+                            c.parse().unwrap_or(f64::NAN)
+                        }
+                    })
+                    .collect(),
+            );
+        }
+        Ok((header, rows))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_round_trips_bit_for_bit() {
+        let mut t = Trajectory::new(vec!["a".into(), "b".into()], Some(1));
+        let reply = StepReply {
+            version: 1,
+            seq: 0,
+            tau_d: vec![0.1],
+            brake: vec![true],
+            tau_r: vec![1e-300],
+            k_cmd: vec![3000.0],
+            k_desired: vec![2999.999999999],
+            theta_r_desired: vec![std::f64::consts::PI],
+            stats: None,
+        };
+        t.push(0.0, &[1.0 / 3.0, -2.5e-17], Some(&reply));
+        t.push(0.01, &[0.1 + 0.2, 1e22], None);
+        let dir = std::env::temp_dir().join(format!("vsj-csv-{}", std::process::id()));
+        let path = dir.join("t.csv");
+        t.write_csv(&path).unwrap();
+        let (header, rows) = Trajectory::read_csv_columns(&path).unwrap();
+        assert_eq!(header, t.header());
+        assert_eq!(rows[0][1], 1.0 / 3.0);
+        assert_eq!(rows[0][2], -2.5e-17);
+        assert_eq!(rows[1][1], 0.1 + 0.2);
+        assert_eq!(rows[0][5], 3000.0);
+        assert_eq!(rows[0][7], std::f64::consts::PI);
+        assert!(rows[1][3].is_nan());
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+}

@@ -1,0 +1,358 @@
+//! Scenario files (TOML, SPEC.md §5). Unknown keys are errors, reported with their line.
+
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    pub experiment: Experiment,
+    pub fmu: FmuSection,
+    #[serde(default)]
+    pub parameters: BTreeMap<String, ParameterValue>,
+    #[serde(default)]
+    pub controller: ControllerSection,
+    #[serde(default)]
+    pub connections: Connections,
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Experiment {
+    /// s
+    #[serde(default)]
+    pub start: f64,
+    /// s
+    pub stop: f64,
+    /// communication step, s
+    pub step: f64,
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FmuSection {
+    /// relative paths are relative to the current directory
+    pub path: PathBuf,
+}
+
+/// A start-value override: Real, Integer or Boolean.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum ParameterValue {
+    Boolean(bool),
+    Integer(i64),
+    Real(f64),
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerSection {
+    /// "soft-grasp" or "fixed"
+    #[serde(default = "default_policy")]
+    pub policy: String,
+    /// per-request reply timeout, ms
+    #[serde(default = "default_timeout")]
+    pub timeout_ms: u64,
+    /// how long to wait for the controller's liveliness token, ms
+    #[serde(default = "default_wait")]
+    pub wait_ms: u64,
+    /// "bincode" or "json"
+    #[serde(default = "default_encoding")]
+    pub encoding: String,
+    /// settings handed to the controller (optimiser, policy), as a TOML table
+    #[serde(default)]
+    pub settings: toml::Table,
+}
+
+fn default_policy() -> String {
+    "soft-grasp".into()
+}
+fn default_timeout() -> u64 {
+    2000
+}
+fn default_wait() -> u64 {
+    10_000
+}
+fn default_encoding() -> String {
+    "bincode".into()
+}
+
+impl Default for ControllerSection {
+    fn default() -> Self {
+        Self {
+            policy: default_policy(),
+            timeout_ms: default_timeout(),
+            wait_ms: default_wait(),
+            encoding: default_encoding(),
+            settings: toml::Table::new(),
+        }
+    }
+}
+
+/// Which FMU variables feed which message fields. `{i}` in a name expands to the 1-based
+/// joint index. An empty name leaves the field unconnected (0 in the state; not applied as a
+/// command). The defaults are this project's plant.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Connections {
+    pub joints: usize,
+    /// message state field -> FMU output
+    pub state: BTreeMap<String, String>,
+    /// message command field -> FMU input
+    pub command: BTreeMap<String, String>,
+    /// the FMU output that says the impact acts
+    pub contact: String,
+}
+
+pub const STATE_SCALARS: [(&str, &str); 14] = [
+    ("base_x", "base.x"),
+    ("base_y", "base.y"),
+    ("base_theta", "base.theta"),
+    ("base_vx", "base.vx"),
+    ("base_vy", "base.vy"),
+    ("base_omega", "base.omega"),
+    ("ee_x", "ee.x"),
+    ("ee_y", "ee.y"),
+    ("ee_vx", "ee.vx"),
+    ("ee_vy", "ee.vy"),
+    ("momentum_px", "momentum.Px"),
+    ("momentum_py", "momentum.Py"),
+    ("momentum_l", "momentum.L"),
+    ("energy", "energy"),
+];
+
+pub const STATE_VECTORS: [&str; 10] = [
+    "q",
+    "qd",
+    "theta_d",
+    "theta_d_dot",
+    "theta_r",
+    "theta_r_dot",
+    "k",
+    "deflection",
+    "tau_spring",
+    "tau_R",
+];
+
+pub const COMMAND_FIELDS: [&str; 4] = ["tau_d", "brake", "tau_r", "k_cmd"];
+
+impl Default for Connections {
+    fn default() -> Self {
+        let mut state: BTreeMap<String, String> = STATE_SCALARS
+            .iter()
+            .map(|(f, v)| (f.to_string(), v.to_string()))
+            .collect();
+        state.extend(
+            STATE_VECTORS
+                .iter()
+                .map(|f| (f.to_string(), format!("{f}[{{i}}]"))),
+        );
+        let command = COMMAND_FIELDS
+            .iter()
+            .map(|f| (f.to_string(), format!("{f}[{{i}}]")))
+            .collect();
+        Self {
+            joints: 2,
+            state,
+            command,
+            contact: "contact".into(),
+        }
+    }
+}
+
+impl Connections {
+    /// The FMU variable of `field` for 0-based joint `i` (None when unconnected).
+    pub fn variable(pattern: &str, i: usize) -> Option<String> {
+        (!pattern.is_empty()).then(|| pattern.replace("{i}", &(i + 1).to_string()))
+    }
+}
+
+#[derive(Debug, Error)]
+pub enum ScenarioError {
+    #[error("cannot read scenario {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("scenario {path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("scenario {path}: {message}")]
+    Invalid { path: PathBuf, message: String },
+}
+
+impl Scenario {
+    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+            path: path.into(),
+            source,
+        })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses and validates; errors name the line and column.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, ScenarioError> {
+        let scenario: Scenario = toml::from_str(text).map_err(|e| {
+            let location = e
+                .span()
+                .map(|span| {
+                    let before = &text[..span.start.min(text.len())];
+                    let line = before.matches('\n').count() + 1;
+                    let column = before.len() - before.rfind('\n').map_or(0, |p| p + 1) + 1;
+                    format!("line {line}, column {column}: ")
+                })
+                .unwrap_or_default();
+            ScenarioError::Parse {
+                path: path.into(),
+                message: format!("{location}{}", e.message()),
+            }
+        })?;
+        scenario
+            .validate()
+            .map_err(|message| ScenarioError::Invalid {
+                path: path.into(),
+                message,
+            })?;
+        Ok(scenario)
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        let e = &self.experiment;
+        if !(e.start.is_finite() && e.stop.is_finite() && e.step.is_finite()) {
+            return Err("experiment start, stop and step must be finite".into());
+        }
+        if !(e.step > 0.0) || e.stop <= e.start {
+            return Err(format!(
+                "experiment needs step > 0 and stop > start (start {}, stop {}, step {})",
+                e.start, e.stop, e.step
+            ));
+        }
+        let steps = (e.stop - e.start) / e.step;
+        if (steps - steps.round()).abs() > 1e-6 {
+            return Err(format!(
+                "(stop - start) / step = {steps} must be a whole number of steps"
+            ));
+        }
+        if !["soft-grasp", "fixed"].contains(&self.controller.policy.as_str()) {
+            return Err(format!(
+                "controller.policy must be \"soft-grasp\" or \"fixed\", got {:?}",
+                self.controller.policy
+            ));
+        }
+        if !["bincode", "json"].contains(&self.controller.encoding.as_str()) {
+            return Err(format!(
+                "controller.encoding must be \"bincode\" or \"json\", got {:?}",
+                self.controller.encoding
+            ));
+        }
+        if self.controller.timeout_ms == 0 {
+            return Err("controller.timeout_ms must be > 0".into());
+        }
+        for (name, value) in &self.parameters {
+            if let ParameterValue::Real(v) = value {
+                if !v.is_finite() {
+                    return Err(format!("parameter {name:?} = {v} is not finite"));
+                }
+            }
+        }
+        let c = &self.connections;
+        if c.joints == 0 {
+            return Err("connections.joints must be >= 1".into());
+        }
+        for field in c.state.keys() {
+            if !STATE_SCALARS.iter().any(|(f, _)| f == field)
+                && !STATE_VECTORS.contains(&field.as_str())
+            {
+                return Err(format!("connections.state has no field {field:?}"));
+            }
+        }
+        for field in c.command.keys() {
+            if !COMMAND_FIELDS.contains(&field.as_str()) {
+                return Err(format!("connections.command has no field {field:?}"));
+            }
+        }
+        Ok(())
+    }
+
+    /// Number of communication steps.
+    pub fn steps(&self) -> usize {
+        ((self.experiment.stop - self.experiment.start) / self.experiment.step).round() as usize
+    }
+
+    /// The scenario's name: its file stem.
+    pub fn name(path: &Path) -> String {
+        path.file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "scenario".into())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+[experiment]
+start = 0.0
+stop = 5.0
+step = 0.01
+seed = 1
+
+[fmu]
+path = "target/fmu/vsj_space_manipulator.fmu"
+
+[parameters]
+"impact.Fx" = 30.0
+"stiffness_mode" = 1
+
+[controller]
+policy = "soft-grasp"
+"#;
+
+    #[test]
+    fn parses_the_spec_example() {
+        let s = Scenario::parse(GOOD, Path::new("paper.toml")).unwrap();
+        assert_eq!(s.steps(), 500);
+        assert_eq!(s.parameters["impact.Fx"], ParameterValue::Real(30.0));
+        assert_eq!(s.parameters["stiffness_mode"], ParameterValue::Integer(1));
+        assert_eq!(s.connections, Connections::default());
+    }
+
+    #[test]
+    fn unknown_keys_are_reported_with_their_line() {
+        let bad = GOOD.replace("seed = 1", "seed = 1\nsede = 2");
+        let err = Scenario::parse(&bad, Path::new("x.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("line 7") && err.contains("sede"), "{err}");
+        let bad = GOOD.replace(
+            "policy = \"soft-grasp\"",
+            "policy = \"soft-grasp\"\nturbo = true",
+        );
+        let err = Scenario::parse(&bad, Path::new("x.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("line 18") && err.contains("turbo"), "{err}");
+    }
+
+    #[test]
+    fn bad_values_are_refused() {
+        for (from, to) in [
+            ("step = 0.01", "step = -0.01"),
+            ("stop = 5.0", "stop = 0.0"),
+            ("step = 0.01", "step = 0.003"),
+            ("policy = \"soft-grasp\"", "policy = \"magic\""),
+            ("\"impact.Fx\" = 30.0", "\"impact.Fx\" = nan"),
+        ] {
+            let bad = GOOD.replace(from, to);
+            assert!(Scenario::parse(&bad, Path::new("x.toml")).is_err(), "{to}");
+        }
+    }
+}
