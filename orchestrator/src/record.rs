@@ -170,8 +170,9 @@ mod tests {
         assert_eq!(rows[0][1], 1.0 / 3.0);
         assert_eq!(rows[0][2], -2.5e-17);
         assert_eq!(rows[1][1], 0.1 + 0.2);
-        assert_eq!(rows[0][5], 3000.0);
-        assert_eq!(rows[0][7], std::f64::consts::PI);
+        assert_eq!(rows[0][5], 1e-300);
+        assert_eq!(rows[0][6], 3000.0);
+        assert_eq!(rows[0][8], std::f64::consts::PI);
         assert!(rows[1][3].is_nan());
         std::fs::remove_dir_all(dir).unwrap();
     }

@@ -339,7 +339,7 @@ policy = "soft-grasp"
         let err = Scenario::parse(&bad, Path::new("x.toml"))
             .unwrap_err()
             .to_string();
-        assert!(err.contains("line 18") && err.contains("turbo"), "{err}");
+        assert!(err.contains("line 17") && err.contains("turbo"), "{err}");
     }
 
     #[test]

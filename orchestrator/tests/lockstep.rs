@@ -1,0 +1,263 @@
+//! The orchestrator over real Zenoh on loopback, as a user runs it: the built binaries, ports
+//! picked free, every process started here stopped here by its PID.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+use vsj_protocol::codec::{self, Encoding};
+use vsj_protocol::{ErrorReply, StiffnessSample};
+use zenoh::Wait;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+fn orchestrator() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_orchestrator"));
+    c.current_dir(root());
+    c
+}
+
+fn controller_binary() -> PathBuf {
+    let exe = PathBuf::from(env!("CARGO_BIN_EXE_orchestrator"));
+    let path = exe.with_file_name("controller-svc");
+    assert!(path.exists(), "{} missing: cargo build --release -p controller-svc", path.display());
+    path
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+/// A process killed and reaped when dropped.
+struct Proc(Child);
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn controller(port: u16, policy: &str) -> Proc {
+    let child = Command::new(controller_binary())
+        .args(["--listen", &format!("tcp/127.0.0.1:{port}"), "--policy", policy])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    Proc(child)
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("vsj-orch-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn fmu_exists() {
+    assert!(root().join("target/fmu/vsj_space_manipulator.fmu").exists(), "run cargo xtask fmu first");
+}
+
+fn rows(csv: &Path) -> usize {
+    std::fs::read_to_string(csv).unwrap().lines().count() - 1
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn client(port: u16) -> zenoh::Session {
+    let config = controller::service::zenoh_config(&[], &[format!("tcp/127.0.0.1:{port}")], None).unwrap();
+    zenoh::open(config).wait().unwrap()
+}
+
+#[test]
+fn spawned_lockstep_run_is_complete_and_deterministic() {
+    fmu_exists();
+    let dir = temp_dir("determinism");
+    let mut csvs = vec![];
+    for k in 0..2 {
+        let out = dir.join(format!("run{k}"));
+        let o = orchestrator().args(["run", "scenarios/paper.toml", "--no-plots", "--out"]).arg(&out).output().unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert_eq!(rows(&out.join("trajectory.csv")), 501);
+        let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+        assert!(summary["cases"]["soft-grasp"]["base_rate_p2p"].as_f64().unwrap() > 0.0);
+        csvs.push(std::fs::read(out.join("trajectory.csv")).unwrap());
+    }
+    assert!(csvs[0] == csvs[1], "the same seed gives the same CSV, byte for byte");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn compare_writes_both_cases_and_plots() {
+    fmu_exists();
+    let dir = temp_dir("compare");
+    let o = orchestrator().args(["compare", "scenarios/paper.toml", "--out"]).arg(&dir).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    for case in ["fixed", "soft-grasp"] {
+        assert_eq!(rows(&dir.join(case).join("trajectory.csv")), 501);
+    }
+    for png in ["base.png", "joints.png", "stiffness.png", "adjust_motor.png"] {
+        let bytes = std::fs::read(dir.join(png)).unwrap();
+        assert!(bytes.starts_with(b"\x89PNG") && bytes.len() > 10_000, "{png}");
+    }
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let ratio = summary["relative"]["base_rate_p2p"].as_f64().unwrap();
+    assert!(ratio < 0.75, "soft-grasp must cut the base-rate peak-to-peak clearly: ratio {ratio}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_controller_killed_mid_run_ends_the_run_quickly_and_keeps_the_trajectory() {
+    fmu_exists();
+    let port = free_port();
+    let mut ctrl = controller(port, "soft-grasp");
+    let session = client(port);
+    let subscriber = session.declare_subscriber("vsj/killed/stiffness").wait().unwrap();
+    let dir = temp_dir("killed");
+    let run = orchestrator()
+        .args(["run", "scenarios/paper.toml", "--controller", "external", "--run", "killed", "--no-plots"])
+        .args(["--connect", &format!("tcp/127.0.0.1:{port}"), "--out"])
+        .arg(&dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut run = Proc(run);
+    // Kill the controller once the run is well under way.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        let sample = subscriber.recv_timeout(Duration::from_secs(5)).unwrap().expect("the run must publish stiffness samples");
+        let s: StiffnessSample = codec::decode(&sample.payload().to_bytes(), Encoding::Bincode).unwrap();
+        if s.seq >= 150 {
+            break;
+        }
+        assert!(Instant::now() < deadline);
+    }
+    ctrl.0.kill().unwrap();
+    let killed_at = Instant::now();
+    let status = loop {
+        if let Some(status) = run.0.try_wait().unwrap() {
+            break status;
+        }
+        assert!(killed_at.elapsed() < Duration::from_secs(5), "the orchestrator hangs after the controller died");
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let waited = killed_at.elapsed();
+    let mut err = String::new();
+    std::io::Read::read_to_string(run.0.stderr.as_mut().unwrap(), &mut err).unwrap();
+    assert!(!status.success());
+    assert!(waited < Duration::from_secs(2), "clear error within 2 s, took {waited:?}");
+    assert!(err.contains("went away") || err.contains("did not answer"), "{err}");
+    let kept = rows(&dir.join("trajectory.csv"));
+    assert!((150..501).contains(&kept), "partial trajectory of {kept} rows");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_controller_that_never_starts_gives_a_clear_error_after_the_wait() {
+    fmu_exists();
+    let dir = temp_dir("absent");
+    let scenario = dir.join("short-wait.toml");
+    let text = std::fs::read_to_string(root().join("scenarios/paper.toml")).unwrap().replace("wait_ms = 10000", "wait_ms = 700");
+    std::fs::write(&scenario, text).unwrap();
+    let start = Instant::now();
+    let o = orchestrator()
+        .args(["run", "--controller", "external", "--no-plots", "--run", "nobody"])
+        .args(["--listen", &format!("tcp/127.0.0.1:{}", free_port())])
+        .arg(&scenario)
+        .arg("--out")
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    let took = start.elapsed();
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("no controller answered"), "{}", stderr(&o));
+    assert!(took >= Duration::from_millis(700) && took < Duration::from_secs(10), "{took:?}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn garbage_gets_an_error_reply_and_the_next_run_works() {
+    fmu_exists();
+    let port = free_port();
+    let _ctrl = controller(port, "fixed");
+    let session = client(port);
+    let querier = session.declare_querier("vsj/garbage/controller/step").timeout(Duration::from_secs(3)).wait().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !querier.matching_status().wait().unwrap().matching() {
+        assert!(Instant::now() < deadline, "controller never came up");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    for (payload, encoding) in [(b"\xff\x00garbage".to_vec(), "application/octet-stream"), (b"{\"version\": 1".to_vec(), "application/json")] {
+        let replies = querier.get().payload(payload).encoding(encoding).wait().unwrap();
+        let reply = replies.recv_timeout(Duration::from_secs(3)).unwrap().expect("an error reply");
+        let err = reply.result().expect_err("garbage must get reply_err");
+        let decoded: ErrorReply = codec::decode(&err.payload().to_bytes(), Encoding::from_mime(&err.encoding().to_string())).unwrap();
+        assert_eq!(decoded.code, "decode");
+        assert_eq!(decoded.seq, 0);
+        assert_eq!(err.encoding().to_string(), encoding, "the error comes back in the request's encoding");
+    }
+    let dir = temp_dir("after-garbage");
+    let o = orchestrator()
+        .args(["run", "scenarios/paper.toml", "--controller", "external", "--policy", "fixed", "--run", "garbage", "--no-plots"])
+        .args(["--connect", &format!("tcp/127.0.0.1:{port}"), "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(rows(&dir.join("trajectory.csv")), 501);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn scenario_errors_name_the_line() {
+    let dir = temp_dir("bad-scenario");
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[experiment]\nstart = 0.0\nstop = 5.0\nstep = 0.01\nspeed = 3\n\n[fmu]\npath = \"x.fmu\"\n").unwrap();
+    let o = orchestrator().args(["run", "--controller", "none"]).arg(&bad).output().unwrap();
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("line 5") && stderr(&o).contains("speed"), "{}", stderr(&o));
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn info_lists_the_variables() {
+    fmu_exists();
+    let o = orchestrator().args(["info", "target/fmu/vsj_space_manipulator.fmu"]).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(text.lines().count(), 83);
+    assert!(text.contains("base.omega") && text.contains("output"));
+}
+
+#[test]
+fn the_controller_exits_cleanly_on_sigterm_and_sigint() {
+    for signal in ["-TERM", "-INT"] {
+        let port = free_port();
+        let mut ctrl = controller(port, "fixed");
+        // wait until it serves
+        let session = client(port);
+        let querier = session.declare_querier("vsj/sig/controller/step").wait().unwrap();
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while !querier.matching_status().wait().unwrap().matching() {
+            assert!(Instant::now() < deadline, "controller never came up");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let pid = ctrl.0.id().to_string();
+        assert!(Command::new("kill").args([signal, &pid]).status().unwrap().success());
+        let sent = Instant::now();
+        let status = loop {
+            if let Some(s) = ctrl.0.try_wait().unwrap() {
+                break s;
+            }
+            assert!(sent.elapsed() < Duration::from_secs(3), "controller-svc ignores {signal}");
+            std::thread::sleep(Duration::from_millis(10));
+        };
+        assert!(status.success(), "{signal}: exit status {status:?}");
+    }
+}
