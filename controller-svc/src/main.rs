@@ -37,6 +37,12 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Benchmark baseline: reply a fixed payload to every step query, with no decoding or policy.
+    Echo {
+        /// bytes per reply
+        #[arg(long, default_value_t = 128)]
+        reply_bytes: usize,
+    },
     /// Benchmark CDEOLOC against DE/rand/1/bin on a standard test function.
     OptimizeBench {
         #[arg(long, value_enum)]
@@ -83,6 +89,15 @@ fn serve(cli: &Cli) -> anyhow::Result<()> {
 
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
+    if let Some(Command::Echo { reply_bytes }) = cli.command {
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let flag = stop.clone();
+        ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed)).context("installing the signal handler")?;
+        let config = service::zenoh_config(&cli.listen, &cli.connect, cli.zenoh_config.as_deref())?;
+        let session = zenoh::Wait::wait(zenoh::open(config)).map_err(|e| anyhow::anyhow!("opening the Zenoh session: {e}"))?;
+        service::echo(&session, reply_bytes, stop)?;
+        std::process::exit(0);
+    }
     let Some(Command::OptimizeBench {
         function,
         dim,

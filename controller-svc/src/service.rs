@@ -46,6 +46,8 @@ pub fn zenoh_config(
     set("scouting/multicast/enabled", "false".into())?;
     set("listen/endpoints", serde_json::to_string(listen)?)?;
     set("connect/endpoints", serde_json::to_string(connect)?)?;
+    // Retry a refused connection soon rather than after Zenoh's default second.
+    set("connect/retry", "{period_init_ms: 50, period_max_ms: 1000, period_increase_factor: 2}".into())?;
     Ok(config)
 }
 
@@ -471,5 +473,19 @@ pub fn serve(
         "controller-svc: stopping ({} requests served, {} refused)",
         service.served, service.refusals
     );
+    Ok(())
+}
+
+/// A raw responder for benchmarks: answers every query on `vsj/*/controller/step` with
+/// `reply_bytes` fixed bytes, decoding nothing. It is the baseline that the lockstep overhead is measured against.
+pub fn echo(session: &Session, reply_bytes: usize, stop: Arc<AtomicBool>) -> Result<()> {
+    let queryable = session.declare_queryable(keys::STEP_ALL_RUNS).wait().map_err(|e| anyhow!("declaring the echo queryable: {e}"))?;
+    let _token = session.liveliness().declare_token(keys::alive("*")).wait().map_err(|e| anyhow!("declaring the token: {e}"))?;
+    let reply = vec![0u8; reply_bytes];
+    while !stop.load(Ordering::Relaxed) {
+        if let Ok(Some(query)) = queryable.recv_timeout(Duration::from_millis(100)) {
+            let _ = query.reply(query.key_expr().clone(), reply.clone()).encoding(Encoding::Bincode.mime()).wait();
+        }
+    }
     Ok(())
 }

@@ -5,6 +5,7 @@
 //! It contains no physics and no control law: the FMU and the controller are both replaceable.
 
 pub mod app;
+pub mod bench;
 pub mod fmu;
 pub mod link;
 pub mod lockstep;

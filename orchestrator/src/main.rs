@@ -70,6 +70,18 @@ enum Command {
         #[command(flatten)]
         args: RunArgs,
     },
+    /// Measure the performance figures and write docs/performance.md
+    Bench {
+        /// scenario file (TOML)
+        #[arg(default_value = "scenarios/paper.toml")]
+        scenario: PathBuf,
+        /// report file
+        #[arg(long, default_value = "docs/performance.md")]
+        out: PathBuf,
+        /// rounds of 10 round trips per transport
+        #[arg(long, default_value_t = 200)]
+        rounds: usize,
+    },
     /// List an FMU's variables
     Info { fmu: PathBuf },
     /// Print a line per stiffness sample of a run
@@ -122,6 +134,9 @@ fn main() -> Result<()> {
                 !args.no_plots,
             )?;
             eprintln!("results in {}", out.display());
+        }
+        Command::Bench { scenario, out, rounds } => {
+            print!("{}", orchestrator::bench::run(&scenario, &out, rounds)?);
         }
         Command::Info { fmu } => {
             for (name, vr, kind, causality, description) in orchestrator::fmu::describe(&fmu)? {

@@ -69,5 +69,26 @@ pub fn spawn_controller(
         }
     }
     let child = cmd.spawn().map_err(|e| anyhow!("starting the controller {}: {e} (build it with cargo build --release -p controller-svc, or set VSJ_CONTROLLER_SVC)", binary.display()))?;
-    Ok(ChildGuard { child, endpoint })
+    let mut guard = ChildGuard { child, endpoint };
+    wait_for_port(&mut guard, port, std::time::Duration::from_secs(10))?;
+    Ok(guard)
+}
+
+/// Waits until the child listens on `port`, so that the first Zenoh connect succeeds instead of
+/// waiting out Zenoh's reconnection period.
+fn wait_for_port(guard: &mut ChildGuard, port: u16, wait: std::time::Duration) -> Result<()> {
+    let deadline = std::time::Instant::now() + wait;
+    let address = std::net::SocketAddr::from(([127, 0, 0, 1], port));
+    loop {
+        if std::net::TcpStream::connect_timeout(&address, std::time::Duration::from_millis(50)).is_ok() {
+            return Ok(());
+        }
+        if let Some(status) = guard.child.try_wait()? {
+            return Err(anyhow!("the controller exited during start-up ({status})"));
+        }
+        if std::time::Instant::now() > deadline {
+            return Err(anyhow!("the controller did not listen on 127.0.0.1:{port} within {} s", wait.as_secs()));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
 }
