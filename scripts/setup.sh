@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs what the build and the tests need on a fresh Debian machine with Rust:
-# libclang (bindgen, for fmi-sys) and a Python venv with fmpy, fmu-manipulation-toolbox and pytest.
+# libclang (bindgen, for fmi-sys), a TrueType font for the plots, and a Python venv with fmpy,
+# fmu-manipulation-toolbox, eclipse-zenoh and pytest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -11,7 +12,14 @@ if ! ls /usr/lib/llvm-*/lib/libclang.so* >/dev/null 2>&1 || ! ls /usr/lib/llvm-*
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq libclang-dev >/dev/null
 fi
 
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import fmpy, fmpy.validation, pytest, scipy, fmu_manipulation_toolbox" 2>/dev/null; then
+if [ ! -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ]; then
+    echo "setup: installing fonts-dejavu-core (plot labels)"
+    if [ "$(id -u)" -eq 0 ]; then SUDO=""; else SUDO="sudo"; fi
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq fonts-dejavu-core >/dev/null
+fi
+
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import fmpy, fmpy.validation, pytest, scipy, fmu_manipulation_toolbox, zenoh" 2>/dev/null; then
     echo "setup: creating the Python venv (.venv)"
     python3 -m venv .venv
     .venv/bin/pip install -q --upgrade pip
