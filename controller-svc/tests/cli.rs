@@ -89,8 +89,20 @@ fn optimize_bench_single_algorithm_table_and_bad_input() {
 }
 
 #[test]
-fn no_subcommand_says_serving_is_not_available_and_exits_2() {
-    let out = binary().output().unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("Zenoh"));
+fn serving_refuses_bad_settings_and_run_ids_at_start_up() {
+    let dir = std::env::temp_dir().join(format!("vsj-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[soft_grasp]\nmode = \"direct\"\nhorizon = 3\n").unwrap();
+    let out = binary().args(["--listen", "tcp/127.0.0.1:0", "--config"]).arg(&bad).output().unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("line 3") && err.contains("horizon"), "{err}");
+    std::fs::write(&bad, "[soft_grasp.absmc]\nbeta = 0.01\n").unwrap();
+    let out = binary().args(["--listen", "tcp/127.0.0.1:0", "--config"]).arg(&bad).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("beta"), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = binary().args(["--listen", "tcp/127.0.0.1:0", "--run", "a/b"]).output().unwrap();
+    assert!(!out.status.success());
+    std::fs::remove_dir_all(dir).unwrap();
 }

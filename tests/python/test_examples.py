@@ -1,8 +1,9 @@
 """The Python user stories (issue 4, item 5): the examples under examples/ against the real binaries.
 
 - monitor_stiffness.py sees every step's StiffnessSample of a run, in order;
-- python_controller.py, behind `orchestrator run --controller external`, gives the Rust fixed-policy trajectory
-  (bincode and JSON), and refuses bad requests with the same error codes as controller-svc;
+- python_controller.py, behind `orchestrator run --controller external` (either side listening), gives the Rust
+  fixed-policy trajectory (bincode and JSON, with and without the contact latch), refuses bad requests with the same
+  error codes as controller-svc, and exits cleanly on SIGINT/SIGTERM;
 - simulate_with_fmpy.py gives the `--controller none` trajectory;
 - a garbage payload to controller-svc gets a `decode` error reply, and the next valid run works.
 
@@ -207,9 +208,21 @@ def assert_full_run(trajectory):
     assert all(math.isnan(rows[-1][i]) for i in cmd), "the last row has no command"
 
 
+def scenario_variant(tmp_path, name, controller_lines="", extra=""):
+    """scenarios/paper.toml with lines added to its [controller] table and/or appended tables."""
+    text = SCENARIO.read_text()
+    assert "\n[controller]\n" in text
+    text = text.replace("\n[controller]\n", "\n[controller]\n" + controller_lines, 1) + extra
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text)
+    return path
+
+
 # -------------------------------------------------------------------------------------------- monitor
 
-def test_monitor_receives_every_sample_in_order(tmp_path):
+@pytest.mark.parametrize("encoding", ["bincode", "json"])
+def test_monitor_receives_every_sample_in_order(tmp_path, encoding):
+    scenario = SCENARIO if encoding == "bincode" else scenario_variant(tmp_path, "json", 'encoding = "json"\n')
     port = free_port()
     with controller_svc(port) as svc:
         svc.wait_for("stderr", "serving")
@@ -218,11 +231,11 @@ def test_monitor_receives_every_sample_in_order(tmp_path):
         with started(monitor_args, "monitor_stiffness.py") as mon:
             mon.wait_for("stdout", "# subscribed to vsj/default/stiffness")
             trajectory = orchestrate(tmp_path / "run", "--controller", "external", "--connect", endpoint(port),
-                                     "--policy", "fixed")
+                                     "--policy", "fixed", scenario=scenario)
             assert mon.wait(20) == 0, mon.log()
             lines = [line for line in mon.lines["stdout"] if not line.startswith("#")]
     samples = [json.loads(line) for line in lines]
-    print(f"monitor received {len(samples)} samples")
+    print(f"monitor received {len(samples)} samples ({encoding})")
     assert len(samples) == STEPS
     assert [s["seq"] for s in samples] == list(range(STEPS))
     assert [s["t"] for s in samples] == [k * 0.01 for k in range(STEPS)]
@@ -247,16 +260,6 @@ def test_monitor_times_out_without_samples():
 
 
 # -------------------------------------------------------------------------------------------- python controller
-
-def scenario_variant(tmp_path, name, controller_lines="", extra=""):
-    """scenarios/paper.toml with lines added to its [controller] table and/or appended tables."""
-    text = SCENARIO.read_text()
-    assert "\n[controller]\n" in text
-    text = text.replace("\n[controller]\n", "\n[controller]\n" + controller_lines, 1) + extra
-    path = tmp_path / f"{name}.toml"
-    path.write_text(text)
-    return path
-
 
 def test_python_controller_reproduces_the_rust_fixed_policy(tmp_path, rust_fixed):
     json_scenario = scenario_variant(tmp_path, "paper-json", controller_lines='encoding = "json"\n')
@@ -297,6 +300,24 @@ def test_python_controller_reproduces_the_rust_fixed_policy(tmp_path, rust_fixed
     assert max(abs(r[i]) for r in rust_pd[1][:STEPS] for i in tau_d) > 1e-3
 
 
+def test_python_controller_connects_to_a_listening_orchestrator(tmp_path, rust_fixed):
+    """The other topology: the orchestrator listens (as with no endpoint, but on a free port), the controller dials."""
+    port = free_port()
+    out = tmp_path / "run"
+    orchestrator = [binary("orchestrator"), "run", SCENARIO, "--no-plots", "--out", out, "--controller", "external",
+                    "--listen", endpoint(port), "--policy", "fixed"]
+    with started(orchestrator, "orchestrator") as orch:
+        time.sleep(0.2)  # not needed for correctness (Zenoh retries the connection), it just orders the start
+        args = python_example("python_controller.py", "--connect", endpoint(port), "--steps", STEPS)
+        with started(args, "python_controller.py") as ctl:
+            assert orch.wait(30) == 0, orch.log()
+            assert ctl.wait(15) == 0, ctl.log()
+    run = read_csv(out / "trajectory.csv")
+    assert run[0] == rust_fixed[0]
+    assert_full_run(run)
+    assert max_abs_difference(run, rust_fixed, run[0][1:])[0] == 0.0
+
+
 def state(n=2, value=0.0):
     s = {name: value for name in wire.STATE_SCALARS_HEAD + wire.STATE_SCALARS_TAIL}
     s.update({name: [value] * n for name in wire.STATE_VECTORS})
@@ -310,7 +331,7 @@ def request(run="x", seq=0, n=2, **changes):
 
 
 def bad_requests(run):
-    """(name, payload, json?) of requests each controller must refuse, in sending order, and the expected code."""
+    """(name, payload, is JSON, expected code, expected seq) of requests a controller must refuse, in sending order."""
     nan_state = state()
     nan_state["qd"] = [0.0, float("nan")]
     ragged = state()
@@ -455,7 +476,7 @@ def test_fmpy_matches_the_orchestrator_without_controller(tmp_path):
     assert not any(h.startswith("cmd.") for h in none_run[0])
     assert len(fmpy_run[1]) == len(none_run[1]) == STEPS + 1
     worst, where = max_abs_difference(fmpy_run, none_run, none_run[0])
-    print(f"fmpy vs orchestrator --controller none: max |diff| = {worst:.3g} at {where}")
+    print(f"fmpy vs orchestrator --controller none: max |diff| = {worst:.3g}" + (f" at {where}" if where else ""))
     # the same FMU binary, the same calls in the same order and CSV numbers in round-trip form: bit for bit
     assert worst == 0.0, where
     assert fmpy_run[1] == none_run[1]
