@@ -19,7 +19,8 @@ use vsj_dynamics::{Outputs, ParamError, Params, StiffnessMap, StiffnessMode};
 
 use crate::absmc::{Absmc, AbsmcConfig, AbsmcError};
 use crate::rollout::{
-    validate_measurement, MeasurementError, RolloutConfig, RolloutError, StiffnessRollout,
+    validate_measurement, MeasurementError, RolloutConfig, RolloutError, RolloutTail,
+    StiffnessRollout,
 };
 
 /// Optimiser statistics of one control step (SPEC.md §3 `OptimizerStats`).
@@ -219,6 +220,11 @@ pub struct SoftGraspConfig {
     /// The eq. (30) rollout.
     pub rollout: RolloutConfig,
     /// CDEOLOC settings of each control step's solve.
+    ///
+    /// Default: the crate's defaults (np = 4, so NP = 16; evaluation budget 400) with `generations = 3`, about
+    /// 106 rollouts per solve thanks to the population persisting between steps. 5 generations (about 170
+    /// rollouts) gave the same metrics within the seed-to-seed spread; 2 were slightly worse on some seeds;
+    /// np = 3 (NP = 9) lost the switching pattern (joint-rate RMS 0.4-0.9 of fixed).
     pub optimizer: CdeolocConfig,
     /// Adjustment-motor controller (motor mode).
     pub absmc: AbsmcConfig,
@@ -243,7 +249,10 @@ impl Default for SoftGraspConfig {
             hold_stiffness: 3000.0,
             pd: PdGains::default(),
             rollout: RolloutConfig::default(),
-            optimizer: CdeolocConfig::default(),
+            optimizer: CdeolocConfig {
+                generations: 3,
+                ..CdeolocConfig::default()
+            },
             absmc: AbsmcConfig::default(),
             motor_limits: MotorLimits::default(),
             model: Params::default(),
@@ -453,7 +462,12 @@ impl SoftGrasp {
             Actuation::new(config.mode, &config.model, config.pd.clone(), &config.absmc)?;
         actuation.check_hold_stiffness(config.hold_stiffness)?;
         config.motor_limits.validate()?;
-        let rollout = StiffnessRollout::new(&config.model, config.rollout.clone())?;
+        let mut rollout_config = config.rollout.clone();
+        if config.mode == StiffnessMode::Motor {
+            // The adjustment motor cannot switch at the joints' oscillation rate (RolloutTail::Switching).
+            rollout_config.tail = RolloutTail::Held;
+        }
+        let rollout = StiffnessRollout::new(&config.model, rollout_config)?;
         let bounds = direct_bounds(&actuation.map, actuation.n())?;
         let solver = Cdeoloc::new(config.optimizer.clone(), &bounds)?;
         Ok(Self {

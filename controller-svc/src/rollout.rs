@@ -2,10 +2,12 @@
 //! copy of the plant model from the measured state.
 //!
 //! Model of the rollout (what the controller assumes about the next `horizon_s` seconds):
-//! - the candidate stiffness is the stiffness the joints have over the whole horizon, i.e. the rollout is a
-//!   direct-mode model (SPEC.md §1) with `k = clamp(candidate, k_min, k_max)` held; in motor mode the policy
-//!   restricts the candidates to what the adjustment motor can reach within the horizon, and the ABSMC's
-//!   tracking lag is not modelled;
+//! - the rollout is a direct-mode model (SPEC.md §1): the candidate stiffness `k = clamp(candidate, k_min,
+//!   k_max)` is set at once and held for `hold_substeps` RK4 steps; after that, by default
+//!   ([`RolloutTail::Switching`]), the later control steps' choices are modelled by the semi-active switching
+//!   law, or ([`RolloutTail::Held`]) the candidate stays for the whole horizon. In motor mode the policy uses
+//!   `Held` and restricts the candidates to what the adjustment motor can reach within the horizon; the
+//!   ABSMC's tracking lag is not modelled;
 //! - the main motors are braked (post-impact), so their rotors are at rest;
 //! - no impact force, no external force and no base torque act;
 //! - the controller's `Params` may differ from the plant's (model mismatch).
@@ -38,6 +40,27 @@ pub enum CostAggregate {
     Mean,
 }
 
+/// What the rollout assumes the stiffness does after the candidate's hold (`hold_substeps`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RolloutTail {
+    /// The candidate stays for the whole horizon.
+    Held,
+    /// The later control steps are modelled by the semi-active switching law: each joint at `k_max` while its
+    /// spring is being loaded (`s_i qd_i > 0`) and at `k_min` while it unloads, re-decided at each RK4 step.
+    ///
+    /// Why: the policy re-chooses the stiffness every control step, so a stiffness held over the whole horizon
+    /// is a poor model of the future (it cannot see that a joint stiffened now can be softened at its next
+    /// turning point). With the brakes on and no damping, the joints' energy changes only when k changes, by
+    /// `0.5 dk s^2`: softening at large deflection and stiffening near zero deflection takes energy out. The
+    /// switching law is that rule; used as the base policy of the rollout (a one-step lookahead in the sense of
+    /// rollout algorithms), it lets eq. (30)'s mean reward the candidate that sets up the most dissipation.
+    /// Direct mode only: in motor mode the adjustment motor cannot switch at the oscillation's rate, and the
+    /// policy rolls out with [`RolloutTail::Held`].
+    #[default]
+    Switching,
+}
+
 /// Rollout settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -50,29 +73,37 @@ pub struct RolloutConfig {
     pub weights: Vec<f64>,
     /// How the samples are aggregated.
     pub cost: CostAggregate,
+    /// What the stiffness does after the candidate's hold.
+    pub tail: RolloutTail,
+    /// RK4 steps over which the candidate is held before the tail takes over (ignored for [`RolloutTail::Held`]).
+    pub hold_substeps: u32,
 }
 
 impl Default for RolloutConfig {
-    /// Tuned on the paper's scenario with the two-joint reference plant (direct mode, 10 ms steps):
+    /// Tuned on the paper's scenario with the two-joint reference plant (direct mode, 10 ms steps; the variants
+    /// and their measured effect are in `docs/results.md`):
     ///
-    /// - `horizon_s = 0.12`: about half a period of the post-impact joint oscillation; 0.08-0.12 s all cut the
-    ///   base-rate peak-to-peak by 43-45 %, 0.12 s gave the lowest final joint-rate RMS (about -90 %), while
-    ///   0.15 s and longer did markedly worse (a stiffness held that long is a poor model of one that is re-chosen
-    ///   every 10 ms);
-    /// - `substeps = 6` (h = 20 ms): RK4 at `w h` of about 0.6 for the fastest joint mode is accurate enough to
-    ///   rank candidates, and keeps one rollout at 24 model evaluations (about 6 us), so one CDEOLOC solve at its
-    ///   default settings stays near 1 ms (p99 1.4 ms); halving h doubles the cost for no measurable gain in the metrics;
-    /// - `weights = [0.4, 0.3, 0.3]`: more weight on the base (0.5 and above) made the joints ring longer and
-    ///   raised the base-rate peak-to-peak too (at 0.8 and above the loop does worse than fixed stiffness);
-    ///   less (0.3) changed little;
+    /// - `tail = Switching`, `hold_substeps = 1`: the candidate is held for the first 20 ms and the rest of the
+    ///   horizon is rolled out under the switching law (see [`RolloutTail::Switching`]). With the candidate held
+    ///   over the whole horizon (the previous default) the mean cost preferred a soft, slowly swinging joint 1
+    ///   over one that sheds energy, and the final joint-rate RMS stayed at 0.087 of fixed stiffness; with the
+    ///   switching tail it is about 0.01, and the base-rate peak-to-peak drops from 0.56 to about 0.47 of fixed;
+    /// - `horizon_s = 0.08`, `substeps = 4` (h = 20 ms): the same figures as 0.12 s / 6 steps at two thirds of the
+    ///   cost; 0.04 s is too short to see the tail's benefit (joint-rate RMS 0.07-0.08 of fixed), and 0.2 s or
+    ///   longer did no better for more work; RK4 at `w h` of about 0.6 for the fastest joint mode ranks candidates
+    ///   correctly, and 10 ms steps gave the same metrics for twice the cost;
+    /// - `weights = [0.4, 0.3, 0.3]`: with the switching tail, `[0, 0.5, 0.5]` gives about the same figures; the
+    ///   paper's objective weighs the base, so it keeps a base term;
     /// - `cost = Mean`: see [`CostAggregate::Mean`]; the terminal cost pumped energy into the joints (the closed
     ///   loop went unstable in the same scenario).
     fn default() -> Self {
         Self {
-            horizon_s: 0.12,
-            substeps: 6,
+            horizon_s: 0.08,
+            substeps: 4,
             weights: vec![0.4, 0.3, 0.3],
             cost: CostAggregate::Mean,
+            tail: RolloutTail::Switching,
+            hold_substeps: 1,
         }
     }
 }
@@ -350,7 +381,14 @@ impl StiffnessRollout {
         let nq = lay.nq();
         let mut total = 0.0;
         let mut sample = 0.0;
-        for _ in 0..steps {
+        let switching = self.config.tail == RolloutTail::Switching;
+        for step in 0..steps {
+            if switching && step >= self.config.hold_substeps {
+                for i in 0..lay.n {
+                    let loading = self.model.deflection(&s.y, i) * s.y[lay.qd(i)] > 0.0;
+                    s.drive.k_direct[i] = if loading { map.k_max() } else { map.k_min() };
+                }
+            }
             rk4_step(&self.model, s, h);
             // eq. (30): eta_0 |omega_0| + sum_i eta_i |qd_i|
             sample = weights[0] * s.y[nq + 2].abs();
@@ -502,6 +540,7 @@ mod tests {
             horizon_s: 0.1,
             substeps: 100,
             cost: CostAggregate::Terminal,
+            tail: RolloutTail::Held,
             ..RolloutConfig::default()
         };
         let mut rollout = StiffnessRollout::new(&Params::default(), config.clone()).unwrap();
@@ -523,6 +562,77 @@ mod tests {
         }
         plant.inputs_mut().k_cmd = k.to_vec();
         plant.advance(0.1).unwrap();
+        let out = plant.outputs();
+        let w = &config.weights;
+        let actual = w[0] * out.base_omega.abs() + w[1] * out.qd[0].abs() + w[2] * out.qd[1].abs();
+        assert!(
+            (predicted - actual).abs() < 1e-6 * actual.max(1e-3),
+            "{predicted} vs {actual}"
+        );
+    }
+
+    /// Independent check of the switching tail: the rollout's terminal cost equals eq. (30) on the plant (tight
+    /// DOPRI5) driven step by step by the same rule: the candidate for 10 ms, then each joint at k_max while
+    /// `deflection * qd > 0` and k_min otherwise, decided from the plant's outputs every 1 ms.
+    #[test]
+    fn switching_tail_matches_the_plant_under_the_switching_law() {
+        let measured = post_impact_outputs(2.3);
+        let config = RolloutConfig {
+            horizon_s: 0.1,
+            substeps: 100,
+            cost: CostAggregate::Terminal,
+            tail: RolloutTail::Switching,
+            hold_substeps: 10,
+            ..RolloutConfig::default()
+        };
+        let mut rollout = StiffnessRollout::new(&Params::default(), config.clone()).unwrap();
+        rollout.set_state(&measured).unwrap();
+        let k = [1200.0, 2500.0];
+        let predicted = rollout.cost(&k);
+        let held = RolloutConfig {
+            tail: RolloutTail::Held,
+            ..config.clone()
+        };
+        let mut held_rollout = StiffnessRollout::new(&Params::default(), held).unwrap();
+        held_rollout.set_state(&measured).unwrap();
+        assert!(
+            (held_rollout.cost(&k) - predicted).abs() > 1e-3,
+            "the tail must matter here"
+        );
+
+        let mut params = Params {
+            stiffness_mode: StiffnessMode::Direct,
+            ..Params::default()
+        };
+        params.solver.rtol = 1e-11;
+        params.solver.atol = 1e-13;
+        let mut plant = Plant::new(params, 0.0).unwrap();
+        for j in 0..230 {
+            let t = j as f64 * 0.01;
+            plant.inputs_mut().brake.fill(t >= 2.0 - 1e-9);
+            plant.advance(0.01).unwrap();
+        }
+        let mut switches = 0;
+        for step in 0..100 {
+            let out = plant.outputs();
+            let k_cmd: Vec<f64> = if step < 10 {
+                k.to_vec()
+            } else {
+                (0..2)
+                    .map(|i| {
+                        if out.deflection[i] * out.qd[i] > 0.0 {
+                            3000.0
+                        } else {
+                            500.0
+                        }
+                    })
+                    .collect()
+            };
+            switches += usize::from(k_cmd != plant.inputs_mut().k_cmd);
+            plant.inputs_mut().k_cmd = k_cmd;
+            plant.advance(0.001).unwrap();
+        }
+        assert!(switches >= 2, "the law must switch: {switches}");
         let out = plant.outputs();
         let w = &config.weights;
         let actual = w[0] * out.base_omega.abs() + w[1] * out.qd[0].abs() + w[2] * out.qd[1].abs();

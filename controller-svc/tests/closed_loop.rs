@@ -54,8 +54,9 @@ fn report(label: &str, fixed: &Metrics, soft: &Metrics) {
     }
 }
 
-/// Soft-grasp must clearly beat fixed stiffness. Measured (seed 0): base_rate_p2p 0.56x, joint_rate_rms about
-/// 0.09x of fixed. Asserted: at least 25 % lower base_rate_p2p and at least 50 % lower joint_rate_rms.
+/// Soft-grasp must meet issue 5's direct-mode targets. Measured (seed 0): base_rate_p2p 0.47x, joint_rate_rms
+/// 0.010x, residual_base_osc 0.012x of fixed. Asserted: the targets themselves, base_rate_p2p <= 0.60x and
+/// joint_rate_rms < 0.05x of fixed.
 #[test]
 fn soft_grasp_beats_fixed_stiffness() {
     let fixed = fixed_metrics();
@@ -69,18 +70,18 @@ fn soft_grasp_beats_fixed_stiffness() {
     );
     assert_eq!(fixed.max_stiffness_rate, 0.0);
     assert!(
-        soft.base_rate_p2p < 0.75 * fixed.base_rate_p2p,
+        soft.base_rate_p2p <= 0.60 * fixed.base_rate_p2p,
         "base_rate_p2p {} vs fixed {}",
         soft.base_rate_p2p,
         fixed.base_rate_p2p
     );
     assert!(
-        soft.joint_rate_rms < 0.5 * fixed.joint_rate_rms,
+        soft.joint_rate_rms < 0.05 * fixed.joint_rate_rms,
         "joint_rate_rms {} vs fixed {}",
         soft.joint_rate_rms,
         fixed.joint_rate_rms
     );
-    assert!(soft.residual_base_osc < fixed.residual_base_osc);
+    assert!(soft.residual_base_osc < 0.1 * fixed.residual_base_osc);
 
     // The stiffness stays in the mechanism's range, is 3000 until the contact ends, and moves afterwards.
     let mut moved = false;
@@ -104,8 +105,8 @@ fn soft_grasp_beats_fixed_stiffness() {
 }
 
 /// The controller's model has the base and link masses and inertias 20 % off (both ways); the plant is nominal.
-/// Measured (seed 0): base_rate_p2p 0.60x / 0.54x and joint_rate_rms 0.11x / 0.16x of fixed for x0.8 / x1.2.
-/// Asserted: at least 20 % lower base_rate_p2p and at least 50 % lower joint_rate_rms, both ways.
+/// Measured (seed 0): base_rate_p2p 0.48x / 0.48x and joint_rate_rms 0.006x / 0.008x of fixed for x0.8 / x1.2.
+/// Asserted: issue 5's direct-mode targets (base_rate_p2p <= 0.60x, joint_rate_rms < 0.05x), both ways.
 #[test]
 fn soft_grasp_beats_fixed_under_mass_mismatch() {
     let fixed = fixed_metrics();
@@ -125,16 +126,86 @@ fn soft_grasp_beats_fixed_under_mass_mismatch() {
         let (_, soft) = run(&mut soft_policy);
         report(&format!("mass x{scale}"), &fixed, &soft);
         assert!(
-            soft.base_rate_p2p < 0.8 * fixed.base_rate_p2p,
+            soft.base_rate_p2p <= 0.60 * fixed.base_rate_p2p,
             "x{scale}: base_rate_p2p {} vs {}",
             soft.base_rate_p2p,
             fixed.base_rate_p2p
         );
         assert!(
-            soft.joint_rate_rms < 0.5 * fixed.joint_rate_rms,
+            soft.joint_rate_rms < 0.05 * fixed.joint_rate_rms,
             "x{scale}: joint_rate_rms {} vs {}",
             soft.joint_rate_rms,
             fixed.joint_rate_rms
         );
     }
+}
+
+/// The `[controller.settings.<case>]` table of `scenarios/paper-motor.toml`, the shipped motor-mode scenario, so
+/// that this test and the scenario cannot drift apart.
+fn motor_scenario_settings<T: serde::de::DeserializeOwned>(case: &str) -> T {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/paper-motor.toml");
+    let text = std::fs::read_to_string(path).expect("scenarios/paper-motor.toml");
+    let scenario: toml::Table = toml::from_str(&text).expect("scenario parses");
+    let settings = scenario["controller"]["settings"][case].clone();
+    settings.try_into().expect("settings deserialize")
+}
+
+/// The full system (motor mode, SPEC.md §1): ABSMC drives the adjustment motors, and the stiffness search is
+/// limited to what they reach within the horizon, with the settings of `scenarios/paper-motor.toml` (motor
+/// peak 20 N m, top speed 40 rad/s). The motor needs about 0.8 s for the full range, longer than the joints'
+/// half-periods, so the direct-mode switching is out of reach (docs/results.md). Measured (seed 0):
+/// base_rate_p2p 0.91x, joint_rate_rms 0.73x, residual_base_osc 0.59x of fixed. Asserted: at least 5 % lower
+/// base_rate_p2p, 15 % lower joint_rate_rms and 25 % lower residual_base_osc; the torque within the motor's
+/// peak; the stiffness within range and following the adjustment motor.
+#[test]
+fn soft_grasp_beats_fixed_stiffness_in_motor_mode() {
+    let params = Params {
+        stiffness_mode: StiffnessMode::Motor,
+        ..Params::default()
+    };
+    let (t0, duration) = (params.impact.t0, params.impact.duration);
+    let metrics = |samples: &[Sample]| Metrics::compute(&trajectory(samples), t0, duration);
+    let fixed_config: FixedStiffnessConfig = motor_scenario_settings("fixed");
+    let mut fixed_policy = FixedStiffness::new(fixed_config).unwrap();
+    let fixed = metrics(&run_closed_loop(&mut fixed_policy, params.clone(), STEPS, DT).unwrap());
+    let config: SoftGraspConfig = motor_scenario_settings("soft_grasp");
+    assert_eq!(config.mode, StiffnessMode::Motor);
+    let tau_limit = config.motor_limits.tau_max;
+    assert_eq!(config.absmc.tau_max, Some(tau_limit));
+    let mut soft_policy = SoftGrasp::new(config).unwrap();
+    let samples = run_closed_loop(&mut soft_policy, params, STEPS, DT).unwrap();
+    let soft = metrics(&samples);
+    report("motor", &fixed, &soft);
+    assert!(
+        soft.base_rate_p2p < 0.95 * fixed.base_rate_p2p,
+        "base_rate_p2p {} vs fixed {}",
+        soft.base_rate_p2p,
+        fixed.base_rate_p2p
+    );
+    assert!(
+        soft.joint_rate_rms < 0.85 * fixed.joint_rate_rms,
+        "joint_rate_rms {} vs fixed {}",
+        soft.joint_rate_rms,
+        fixed.joint_rate_rms
+    );
+    assert!(soft.residual_base_osc < 0.75 * fixed.residual_base_osc);
+    let mut softened = false;
+    for s in &samples {
+        for &k in &s.outputs.k {
+            assert!(
+                (500.0 - 1e-9..=3000.0 + 1e-9).contains(&k),
+                "k = {k} at t = {}",
+                s.t
+            );
+            softened |= k < 1000.0;
+        }
+        if let Some(command) = &s.command {
+            assert!(command
+                .tau_r
+                .iter()
+                .all(|tau| tau.abs() <= tau_limit + 1e-9));
+            assert!(command.k_cmd.iter().all(|k| (500.0..=3000.0).contains(k)));
+        }
+    }
+    assert!(softened, "the adjustment motors must move the stiffness");
 }

@@ -141,21 +141,26 @@ impl Controller {
             .map_err(|e| LinkError::Transport(e.to_string()))?;
         let deadline = Instant::now() + self.timeout;
         loop {
+            // Wait in short slices, so that a controller that dies mid-request is noticed by its
+            // liveliness token at once instead of after the whole timeout.
             let left = deadline.saturating_duration_since(Instant::now());
-            let reply = match replies.recv_timeout(left) {
+            let reply = match replies.recv_timeout(left.min(Duration::from_millis(25))) {
                 Ok(Some(reply)) => reply,
-                // the channel closes when the query is finalised without (more) replies
-                Ok(None) | Err(_) => {
+                Ok(None) if !left.is_zero() => {
                     self.check_alive(t)?;
-                    if Instant::now() < deadline {
-                        // No queryable matched (e.g. the controller just died): look again briefly.
-                        std::thread::sleep(Duration::from_millis(20));
-                        self.check_alive(t)?;
-                    }
-                    return Err(LinkError::Timeout {
-                        t,
-                        timeout_ms: self.timeout.as_millis() as u64,
-                    });
+                    continue;
+                }
+                // the channel closed: the query was finalised without (more) replies
+                Err(_) if !left.is_zero() => {
+                    self.check_alive(t)?;
+                    // no queryable matched (e.g. the controller just died): give its token a moment to go
+                    std::thread::sleep(Duration::from_millis(20));
+                    self.check_alive(t)?;
+                    return Err(LinkError::Timeout { t, timeout_ms: self.timeout.as_millis() as u64 });
+                }
+                _ => {
+                    self.check_alive(t)?;
+                    return Err(LinkError::Timeout { t, timeout_ms: self.timeout.as_millis() as u64 });
                 }
             };
             match reply.result() {

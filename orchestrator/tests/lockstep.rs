@@ -151,6 +151,7 @@ fn a_controller_killed_mid_run_ends_the_run_quickly_and_keeps_the_trajectory() {
     let mut err = String::new();
     std::io::Read::read_to_string(run.0.stderr.as_mut().unwrap(), &mut err).unwrap();
     assert!(!status.success());
+    eprintln!("the orchestrator stopped {waited:?} after the controller was killed");
     assert!(waited < Duration::from_secs(2), "clear error within 2 s, took {waited:?}");
     assert!(err.contains("went away") || err.contains("did not answer"), "{err}");
     let kept = rows(&dir.join("trajectory.csv"));
