@@ -23,18 +23,9 @@ use crate::rollout::{
     StiffnessRollout,
 };
 
-/// Optimiser statistics of one control step (SPEC.md §3 `OptimizerStats`).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct OptimizerStats {
-    /// Best eq. (30) cost found.
-    pub fitness: f64,
-    /// Generations run.
-    pub generations: u32,
-    /// Objective evaluations (rollouts) made.
-    pub evaluations: u32,
-    /// Wall time of the solve, us.
-    pub solve_us: u32,
-}
+/// Optimiser statistics of one control step: the wire type itself (SPEC.md §3 `OptimizerStats`),
+/// so that the service forwards it unchanged.
+pub use vsj_protocol::OptimizerStats;
 
 /// The plant inputs a policy commands for the next step (field names as SPEC.md §3 `StepReply`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
