@@ -18,6 +18,9 @@ struct Cli {
     /// serve only this run id (default: every run, vsj/*/controller/step)
     #[arg(long)]
     run: Option<String>,
+    /// serve only the runs whose id starts with PREFIX (one member of a sweep's controller pool)
+    #[arg(long, value_name = "PREFIX", conflicts_with = "run")]
+    run_prefix: Option<String>,
     /// Zenoh endpoint to listen on (repeatable)
     #[arg(long)]
     listen: Vec<String>,
@@ -66,9 +69,14 @@ enum Command {
 
 /// Serves until SIGINT or SIGTERM.
 fn serve(cli: &Cli) -> anyhow::Result<()> {
-    if let Some(run) = &cli.run {
+    for run in cli.run.iter().chain(&cli.run_prefix) {
         vsj_protocol::keys::validate_run(run).map_err(anyhow::Error::msg)?;
     }
+    let scope = match (&cli.run, &cli.run_prefix) {
+        (Some(run), _) => service::Scope::Run(run),
+        (None, Some(prefix)) => service::Scope::Prefix(prefix),
+        (None, None) => service::Scope::All,
+    };
     let settings = match &cli.config {
         Some(path) => service::Settings::load(path)?,
         None => service::Settings::default(),
@@ -81,7 +89,7 @@ fn serve(cli: &Cli) -> anyhow::Result<()> {
     let config = service::zenoh_config(&cli.listen, &cli.connect, cli.zenoh_config.as_deref())?;
     let session = zenoh::Wait::wait(zenoh::open(config))
         .map_err(|e| anyhow::anyhow!("opening the Zenoh session: {e}"))?;
-    service::serve(&session, &mut svc, cli.run.as_deref(), stop)?;
+    service::serve_scope(&session, &mut svc, scope, stop)?;
     // The queryable and the token are undeclared; closing the session can wait on a stuck peer for
     // its internal timeout, so leave without it.
     std::process::exit(0)

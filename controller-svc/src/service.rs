@@ -14,7 +14,7 @@ use std::collections::HashMap;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use vsj_dynamics::plant::Outputs;
 use vsj_protocol::codec::{self, Encoding, Finite, WireError};
@@ -118,6 +118,84 @@ impl Settings {
     }
 }
 
+/// Settings for one run, sent by the orchestrator on `vsj/{run}/controller/settings` before the run's
+/// `seq == 0` request. This is how one shared controller pool runs every case of a sweep, each with
+/// its own policy and controller-model mismatch; the step wire format is untouched.
+///
+/// The payload is TOML text: an optional `policy = "soft-grasp" | "fixed"` (default: the service's
+/// `--policy`) and the `[soft_grasp]` / `[fixed]` tables of [`Settings`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunSettings {
+    /// the policy the run gets
+    pub kind: PolicyKind,
+    /// its settings
+    pub settings: Settings,
+}
+
+impl RunSettings {
+    /// Parses and validates (both policies are built once, so that bad settings are refused here).
+    pub fn parse(text: &str, default_kind: PolicyKind) -> Result<Self> {
+        let mut table: toml::Table =
+            toml::from_str(text).map_err(|e| anyhow!("per-run settings: {}", e.message()))?;
+        let kind = match table.remove("policy") {
+            None => default_kind,
+            Some(toml::Value::String(s)) => s.parse().map_err(|e: String| anyhow!(e))?,
+            Some(other) => return Err(anyhow!("per-run settings: policy must be a string, got {other}")),
+        };
+        let settings: Settings = toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| anyhow!("per-run settings: {}", e.message()))?;
+        settings.policy(PolicyKind::SoftGrasp)?;
+        settings.policy(PolicyKind::Fixed)?;
+        Ok(Self { kind, settings })
+    }
+}
+
+/// Per-run settings received and not yet used, by run id. Shared between the settings queryable's
+/// callback and the step loop; the next `seq == 0` of a run takes (consumes) its entry.
+#[derive(Clone, Debug, Default)]
+pub struct PendingSettings(Arc<Mutex<HashMap<String, RunSettings>>>);
+
+impl PendingSettings {
+    /// Stores `text` for the next start of `run`, or says why it is refused.
+    pub fn configure(&self, run: &str, text: &str, default_kind: PolicyKind) -> Result<()> {
+        keys::validate_run(run).map_err(|e| anyhow!(e))?;
+        let settings = RunSettings::parse(text, default_kind)?;
+        self.0
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .insert(run.to_string(), settings);
+        Ok(())
+    }
+
+    fn take(&self, run: &str) -> Option<RunSettings> {
+        self.0.lock().unwrap_or_else(|p| p.into_inner()).remove(run)
+    }
+}
+
+/// The runs a service answers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scope<'a> {
+    /// every run: `vsj/*/...`
+    All,
+    /// one run id
+    Run(&'a str),
+    /// every run whose id starts with the prefix: `vsj/{prefix}$*/...`. A sweep's controller pool
+    /// uses one prefix per member, so that each run is served by exactly one member.
+    Prefix(&'a str),
+}
+
+impl Scope<'_> {
+    /// The `{run}` chunk of the key expressions served.
+    pub fn chunk(&self) -> String {
+        match self {
+            Scope::All => "*".into(),
+            Scope::Run(run) => run.to_string(),
+            Scope::Prefix(prefix) => format!("{prefix}$*"),
+        }
+    }
+}
+
 /// The plant outputs of a wire state.
 pub fn outputs_of(state: &PlantState, contact: bool) -> Outputs {
     Outputs {
@@ -180,6 +258,7 @@ pub struct Service {
     settings: Settings,
     kind: PolicyKind,
     runs: HashMap<String, Run>,
+    pending: PendingSettings,
     /// requests refused so far
     pub refusals: u64,
     /// requests answered so far
@@ -235,9 +314,20 @@ impl Service {
             settings,
             kind,
             runs: HashMap::new(),
+            pending: PendingSettings::default(),
             refusals: 0,
             served: 0,
         })
+    }
+
+    /// The per-run settings store, for the settings queryable.
+    pub fn pending(&self) -> PendingSettings {
+        self.pending.clone()
+    }
+
+    /// The policy a run gets when no per-run settings came for it.
+    pub fn kind(&self) -> PolicyKind {
+        self.kind
     }
 
     /// Handles one request addressed to the key of `key_run`. Never panics.
@@ -268,7 +358,11 @@ impl Service {
             );
         }
         if seq == 0 {
-            match self.settings.policy(self.kind) {
+            let built = match self.pending.take(key_run) {
+                Some(custom) => custom.settings.policy(custom.kind),
+                None => self.settings.policy(self.kind),
+            };
+            match built {
                 Ok(policy) => {
                     self.runs.insert(
                         key_run.to_string(),
@@ -427,10 +521,46 @@ pub fn serve(
     run: Option<&str>,
     stop: Arc<AtomicBool>,
 ) -> Result<()> {
-    let step_key = run
-        .map(keys::step)
-        .unwrap_or_else(|| keys::STEP_ALL_RUNS.to_string());
-    let alive_key = run.map(keys::alive).unwrap_or_else(|| keys::alive("*"));
+    serve_scope(session, service, run.map_or(Scope::All, Scope::Run), stop)
+}
+
+/// Serves the runs of `scope` until `stop` is set: the step queryable, the liveliness token, and the
+/// per-run settings queryable `vsj/{run}/controller/settings` (replies `ok`, or `reply_err` with the reason).
+pub fn serve_scope(
+    session: &Session,
+    service: &mut Service,
+    scope: Scope,
+    stop: Arc<AtomicBool>,
+) -> Result<()> {
+    let chunk = scope.chunk();
+    let step_key = format!("vsj/{chunk}/controller/step");
+    let alive_key = keys::alive(&chunk);
+    let settings_key = format!("vsj/{chunk}/controller/settings");
+    let pending = service.pending();
+    let default_kind = service.kind();
+    // A callback: settings arrive while the step loop may be busy with another run.
+    let _settings = session
+        .declare_queryable(&settings_key)
+        .callback(move |query| {
+            let key = query.key_expr().as_str().to_string();
+            let text = query
+                .payload()
+                .map(|p| String::from_utf8_lossy(&p.to_bytes()).into_owned())
+                .unwrap_or_default();
+            let outcome = match keys::run_of(&key) {
+                Some(run) => pending.configure(run, &text, default_kind),
+                None => Err(anyhow!("key {key} names no run")),
+            };
+            let sent = match outcome {
+                Ok(()) => query.reply(query.key_expr().clone(), "ok").wait(),
+                Err(e) => query.reply_err(format!("{e:#}")).wait(),
+            };
+            if let Err(e) = sent {
+                eprintln!("controller-svc: could not answer on {key}: {e}");
+            }
+        })
+        .wait()
+        .map_err(|e| anyhow!("declaring {settings_key}: {e}"))?;
     let queryable = session
         .declare_queryable(&step_key)
         .wait()
@@ -488,4 +618,55 @@ pub fn echo(session: &Session, reply_bytes: usize, stop: Arc<AtomicBool>) -> Res
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn start(service: &mut Service, run: &str) -> StepReply {
+        let request = StepRequest {
+            version: VERSION,
+            run: run.into(),
+            seq: 0,
+            t: 0.0,
+            dt: 0.01,
+            contact: false,
+            state: PlantState::zeros(2),
+        };
+        let bytes = codec::encode(&request, Encoding::Bincode).unwrap();
+        match service.handle(run, &bytes, Encoding::Bincode) {
+            Answer::Reply { reply, .. } => reply,
+            Answer::Refuse { error, .. } => panic!("refused: {}", error.error),
+        }
+    }
+
+    #[test]
+    fn per_run_settings_set_the_next_start_of_that_run_only() {
+        let mut service = Service::new(Settings::default(), PolicyKind::SoftGrasp).unwrap();
+        let pending = service.pending();
+        let fixed = "policy = \"fixed\"\n[fixed]\nmode = \"direct\"\nstiffness = 1234.0\n";
+        pending.configure("a", fixed, service.kind()).unwrap();
+        assert_eq!(start(&mut service, "a").k_cmd, vec![1234.0; 2]);
+        assert_eq!(start(&mut service, "b").k_cmd, vec![3000.0; 2], "another run keeps the defaults");
+        assert_eq!(start(&mut service, "a").k_cmd, vec![3000.0; 2], "the settings were consumed by the start");
+    }
+
+    #[test]
+    fn bad_per_run_settings_are_refused_with_the_reason_and_change_nothing() {
+        let mut service = Service::new(Settings::default(), PolicyKind::SoftGrasp).unwrap();
+        let pending = service.pending();
+        for (text, needle) in [
+            ("[soft_grasp]\nbogus = 1\n", "bogus"),
+            ("policy = \"magic\"\n", "magic"),
+            ("policy = 3\n", "policy"),
+            ("[fixed]\nstiffness = -1.0\n", "stiffness"),
+            ("not toml", "per-run settings"),
+        ] {
+            let err = pending.configure("a", text, service.kind()).unwrap_err().to_string();
+            assert!(err.contains(needle), "{text:?}: {err}");
+        }
+        assert!(pending.configure("a/b", "", service.kind()).is_err());
+        assert_eq!(start(&mut service, "a").k_cmd, vec![3000.0; 2]);
+    }
 }

@@ -1,6 +1,7 @@
 //! The co-simulation master (SPEC.md §5): loads any FMI 2.0 Co-Simulation FMU with the `fmi`
 //! crate, asks a controller over Zenoh for each communication step's command, and steps both in
-//! lockstep. It writes trajectories, metrics and plots.
+//! lockstep. It writes trajectories, metrics and plots, and runs parameter sweeps concurrently over
+//! a controller pool ([`sweep`]).
 //!
 //! It contains no physics and no control law: the FMU and the controller are both replaceable.
 
@@ -15,3 +16,4 @@ pub mod plots;
 pub mod process;
 pub mod record;
 pub mod scenario;
+pub mod sweep;

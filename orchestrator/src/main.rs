@@ -1,4 +1,4 @@
-//! `orchestrator`: run, compare, info, monitor. Argument parsing only; see the library.
+//! `orchestrator`: run, compare, sweep, info, monitor, bench. Argument parsing only; see the library.
 
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand, ValueEnum};
@@ -82,6 +82,44 @@ enum Command {
         #[arg(long, default_value_t = 200)]
         rounds: usize,
     },
+    /// Run a grid or Monte Carlo study over plant parameters and controller-model mismatch,
+    /// concurrently over a pool of controllers -> DIR/sweep.{csv,json,png}
+    Sweep {
+        /// scenario file (TOML)
+        scenario: PathBuf,
+        /// FMU start value to sweep: NAME=LO:HI:STEP or NAME=v1,v2,... (repeatable)
+        #[arg(long = "param", value_name = "NAME=RANGE")]
+        params: Vec<String>,
+        /// controller-model scale factor to sweep, relative to the plant: base.m, base.J, link.m or
+        /// link.J, as NAME=LO:HI:STEP or NAME=v1,v2,... (repeatable)
+        #[arg(long, value_name = "NAME=RANGE")]
+        mismatch: Vec<String>,
+        /// draw N Monte Carlo points uniformly within the ranges instead of the grid
+        #[arg(long, value_name = "N")]
+        samples: Option<usize>,
+        /// seed of the draws (default: the scenario's experiment.seed)
+        #[arg(long)]
+        seed: Option<u64>,
+        /// soft-grasp, fixed or both
+        #[arg(long, default_value = "both")]
+        policy: String,
+        /// concurrent runs, and the size of the spawned controller pool (default: the number of
+        /// cores; with --connect: the pool members found through the router)
+        #[arg(long)]
+        workers: Option<usize>,
+        /// Zenoh endpoint to listen on (repeatable)
+        #[arg(long)]
+        listen: Vec<String>,
+        /// a Zenoh router (repeatable): use the controller pool reachable there, spawn none
+        #[arg(long)]
+        connect: Vec<String>,
+        /// a Zenoh JSON5 config that overrides the endpoint options (implies an external pool)
+        #[arg(long)]
+        zenoh_config: Option<PathBuf>,
+        /// output directory (default results/<scenario>/sweep)
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// List an FMU's variables
     Info { fmu: PathBuf },
     /// Print a line per stiffness sample of a run
@@ -137,6 +175,57 @@ fn main() -> Result<()> {
         }
         Command::Bench { scenario, out, rounds } => {
             print!("{}", orchestrator::bench::run(&scenario, &out, rounds)?);
+        }
+        Command::Sweep {
+            scenario,
+            params,
+            mismatch,
+            samples,
+            seed,
+            policy,
+            workers,
+            listen,
+            connect,
+            zenoh_config,
+            out,
+        } => {
+            use orchestrator::sweep::{self, Axis, AxisKind};
+            let mut axes = vec![];
+            for p in &params {
+                axes.push(Axis::parse(p, AxisKind::Plant)?);
+            }
+            for m in &mismatch {
+                axes.push(Axis::parse(m, AxisKind::Mismatch)?);
+            }
+            let out = out.unwrap_or_else(|| {
+                PathBuf::from("results")
+                    .join(orchestrator::scenario::Scenario::name(&scenario))
+                    .join("sweep")
+            });
+            let options = sweep::SweepOptions {
+                axes,
+                samples,
+                seed,
+                policies: sweep::policies(&policy)?,
+                workers,
+                net: Network {
+                    run: String::new(),
+                    listen,
+                    connect,
+                    zenoh_config,
+                },
+                out: out.clone(),
+                show_progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+            };
+            let outcome = sweep::run(&scenario, &options)?;
+            println!("{}", serde_json::to_string_pretty(&outcome.summary["aggregate"])?);
+            eprintln!(
+                "{} runs on {} workers in {:.2} s; results in {}",
+                outcome.runs.len(),
+                outcome.workers,
+                outcome.wall_s,
+                out.display()
+            );
         }
         Command::Info { fmu } => {
             for (name, vr, kind, causality, description) in orchestrator::fmu::describe(&fmu)? {

@@ -14,7 +14,7 @@ const FONT_PATHS: [&str; 3] = [
 ];
 
 /// Registers a system TrueType font for the labels (Debian: fonts-dejavu-core).
-fn ensure_font() -> Result<()> {
+pub(crate) fn ensure_font() -> Result<()> {
     static FONT: OnceLock<Result<(), String>> = OnceLock::new();
     FONT.get_or_init(|| {
         let path = std::env::var("VSJ_PLOT_FONT").ok().map(PathBuf::from).or_else(|| FONT_PATHS.iter().map(PathBuf::from).find(|p| p.exists()));

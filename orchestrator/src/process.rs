@@ -48,12 +48,23 @@ pub fn spawn_controller(
     config: Option<&Path>,
     log: Option<&Path>,
 ) -> Result<ChildGuard> {
+    spawn_controller_with(policy, config, log, &[])
+}
+
+/// As [`spawn_controller`], with extra controller-svc arguments (such as `--run-prefix P`).
+pub fn spawn_controller_with(
+    policy: &str,
+    config: Option<&Path>,
+    log: Option<&Path>,
+    extra: &[String],
+) -> Result<ChildGuard> {
     let port = free_port()?;
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let binary = controller_binary();
     let mut cmd = Command::new(&binary);
     cmd.args(["--listen", &endpoint, "--policy", policy])
         .stdin(Stdio::null())
+        .args(extra)
         .stdout(Stdio::null());
     if let Some(config) = config {
         cmd.arg("--config").arg(config);
