@@ -442,73 +442,90 @@ impl Service {
     }
 }
 
-fn answer(session: &Session, query: &Query, answer: Answer) -> Result<()> {
-    match answer {
-        Answer::Reply {
-            run,
-            reply,
-            request,
-            encoding,
-        } => {
-            let bytes = codec::encode(&reply, encoding).map_err(|e| anyhow!("{e}"))?;
-            query
-                .reply(query.key_expr().clone(), bytes)
-                .encoding(encoding.mime())
-                .wait()
-                .map_err(|e| anyhow!("reply: {e}"))?;
-            let sample = StiffnessSample {
-                version: VERSION,
-                run: run.clone(),
-                seq: reply.seq,
-                t: request.t,
-                k_actual: request.state.k.clone(),
-                k_desired: reply.k_desired.clone(),
-            };
-            let put = |key: String, bytes: Vec<u8>| {
-                session
-                    .put(key, bytes)
-                    .encoding(encoding.mime())
-                    .wait()
-                    .map_err(|e| anyhow!("publish: {e}"))
-            };
-            put(
-                keys::stiffness(&run),
-                codec::encode(&sample, encoding).map_err(|e| anyhow!("{e}"))?,
-            )?;
-            if let Some(stats) = reply.stats {
-                let o = OptimizerSample {
-                    t: request.t,
-                    best_fitness: stats.fitness,
-                    generations: stats.generations,
-                    evaluations: stats.evaluations,
-                    solve_us: stats.solve_us,
-                };
-                put(
-                    keys::optimizer(&run),
-                    codec::encode(&o, encoding).map_err(|e| anyhow!("{e}"))?,
-                )?;
+/// One step's publications, handed to the publishing thread.
+struct Publication {
+    run: String,
+    reply: StepReply,
+    request: StepRequest,
+    encoding: Encoding,
+}
+
+/// Publishes `stiffness`, `optimizer` and `telemetry` on its own thread, in order, so that the
+/// reply loop goes back to the next request at once.
+struct Publisher {
+    queue: Option<std::sync::mpsc::SyncSender<Publication>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Publisher {
+    fn start(session: &Session) -> Self {
+        let (queue, work) = std::sync::mpsc::sync_channel::<Publication>(1024);
+        let session = session.clone();
+        let thread = std::thread::spawn(move || {
+            for p in work {
+                if let Err(e) = publish(&session, p) {
+                    eprintln!("controller-svc: {e:#}");
+                }
             }
-            let telemetry = Telemetry {
-                version: VERSION,
-                run: run.clone(),
-                seq: reply.seq,
-                t: request.t,
-                state: request.state,
-                command: reply,
-            };
-            put(
-                keys::telemetry(&run),
-                codec::encode(&telemetry, encoding).map_err(|e| anyhow!("{e}"))?,
-            )?;
+        });
+        Self { queue: Some(queue), thread: Some(thread) }
+    }
+
+    fn send(&self, p: Publication) {
+        if let Some(q) = &self.queue {
+            let _ = q.send(p);
+        }
+    }
+}
+
+impl Drop for Publisher {
+    fn drop(&mut self) {
+        self.queue.take();
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn publish(session: &Session, p: Publication) -> Result<()> {
+    let Publication { run, reply, request, encoding } = p;
+    let put = |key: String, bytes: Vec<u8>| {
+        session.put(key, bytes).encoding(encoding.mime()).wait().map_err(|e| anyhow!("publish: {e}"))
+    };
+    let sample = StiffnessSample {
+        version: VERSION,
+        run: run.clone(),
+        seq: reply.seq,
+        t: request.t,
+        k_actual: request.state.k.clone(),
+        k_desired: reply.k_desired.clone(),
+    };
+    put(keys::stiffness(&run), codec::encode(&sample, encoding).map_err(|e| anyhow!("{e}"))?)?;
+    if let Some(stats) = reply.stats {
+        let o = OptimizerSample {
+            t: request.t,
+            best_fitness: stats.fitness,
+            generations: stats.generations,
+            evaluations: stats.evaluations,
+            solve_us: stats.solve_us,
+        };
+        put(keys::optimizer(&run), codec::encode(&o, encoding).map_err(|e| anyhow!("{e}"))?)?;
+    }
+    let telemetry = Telemetry { version: VERSION, run: run.clone(), seq: reply.seq, t: request.t, state: request.state, command: reply };
+    put(keys::telemetry(&run), codec::encode(&telemetry, encoding).map_err(|e| anyhow!("{e}"))?)?;
+    Ok(())
+}
+
+fn answer(publisher: &Publisher, query: &Query, answer: Answer) -> Result<()> {
+    match answer {
+        Answer::Reply { run, reply, request, encoding } => {
+            let bytes = codec::encode(&reply, encoding).map_err(|e| anyhow!("{e}"))?;
+            query.reply(query.key_expr().clone(), bytes).encoding(encoding.mime()).wait().map_err(|e| anyhow!("reply: {e}"))?;
+            publisher.send(Publication { run, reply, request, encoding });
         }
         Answer::Refuse { error, encoding } => {
-            let bytes = codec::encode(&error.error.reply(error.seq), encoding)
-                .map_err(|e| anyhow!("{e}"))?;
-            query
-                .reply_err(bytes)
-                .encoding(encoding.mime())
-                .wait()
-                .map_err(|e| anyhow!("reply_err: {e}"))?;
+            let bytes = codec::encode(&error.error.reply(error.seq), encoding).map_err(|e| anyhow!("{e}"))?;
+            query.reply_err(bytes).encoding(encoding.mime()).wait().map_err(|e| anyhow!("reply_err: {e}"))?;
         }
     }
     Ok(())
@@ -571,6 +588,7 @@ pub fn serve_scope(
         .wait()
         .map_err(|e| anyhow!("declaring {alive_key}: {e}"))?;
     eprintln!("controller-svc: serving {step_key}");
+    let publisher = Publisher::start(session);
     while !stop.load(Ordering::Relaxed) {
         let query = match queryable.recv_timeout(Duration::from_millis(100)) {
             Ok(Some(q)) => q,
@@ -595,7 +613,7 @@ pub fn serve_scope(
                 encoding,
             },
         };
-        if let Err(e) = answer(session, &query, result) {
+        if let Err(e) = answer(&publisher, &query, result) {
             eprintln!("controller-svc: could not answer on {key}: {e:#}");
         }
     }

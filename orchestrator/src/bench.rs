@@ -1,7 +1,6 @@
 //! `orchestrator bench`: the performance figures of docs/performance.md, each measured in the
 //! same run as its baseline and reported as a ratio.
 
-use crate::app::{self, ControllerMode, Network};
 use crate::fmu::Slave;
 use crate::link::{self, Controller};
 use crate::lockstep::Wiring;
@@ -156,10 +155,6 @@ pub fn run(scenario_path: &Path, out: &Path, rounds: usize) -> Result<String> {
     };
     let none = best_of(5, || wall(&mut orchestrate("none", "none")))?;
     let soft = best_of(3, || wall(&mut orchestrate("spawn", "soft")))?;
-    // The loop alone, without process start-up: run_case in process with the FMU already unpacked.
-    let start = Instant::now();
-    app::run_case(&scenario, "soft-grasp", ControllerMode::Spawn, &Network { run: "bench-inproc".into(), ..Network::default() }, &tmp.join("inproc"), false)?;
-    let soft_in_process = start.elapsed().as_secs_f64();
     let solve = solve_times(3)?;
     let python: PathBuf = PathBuf::from(".venv/bin/python");
     let fmpy = if python.exists() { fmpy_seconds(&python, &scenario.fmu.path, scenario.experiment.stop, scenario.experiment.step, 3).ok() } else { None };
@@ -183,7 +178,6 @@ pub fn run(scenario_path: &Path, out: &Path, rounds: usize) -> Result<String> {
     md.push_str(&format!("| CDEOLOC solve per control step (soft-grasp, in process), p50 | {:.0} us | control period {:.0} us | {:.3} | |\n", solve.p50, period_us, solve.p50 / period_us));
     md.push_str(&format!("| CDEOLOC solve per control step, p99 | {:.0} us | control period {:.0} us | {:.3} | p99 < 2000 us |\n", solve.p99, period_us, solve.p99 / period_us));
     md.push_str(&format!("| full paper scenario with soft-grasp: `orchestrator run` (process start, controller spawn, FMU unzip) | {:.3} s | {simulated} s simulated | {:.1}x real time | < 0.5 s |\n", soft, simulated / soft));
-    md.push_str(&format!("| same, lockstep in process (controller spawned, FMU loaded) | {:.3} s | {simulated} s simulated | {:.1}x real time | |\n", soft_in_process, simulated / soft_in_process));
     md.push_str("\nThe FMU alone through its C ABI is measured by criterion: `cargo bench -p plant-fmu --bench fmu` (see the README).\n");
     if let Some(dir) = out.parent() {
         std::fs::create_dir_all(dir)?;
