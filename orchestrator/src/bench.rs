@@ -142,6 +142,19 @@ fn solve_times(runs: usize) -> Result<Stats> {
     Ok(stats(solve))
 }
 
+/// The FMU alone through the `fmi` crate: the lockstep loop with no controller, after loading
+/// (best of `n`), s.
+fn fmu_loop_seconds(scenario: &Scenario, n: usize) -> Result<f64> {
+    let e = &scenario.experiment;
+    best_of(n, || {
+        let mut slave = Slave::open(&scenario.fmu.path, "bench-fmu", &scenario.parameters, e.start, e.stop)?;
+        let wiring = Wiring::resolve(&slave, &scenario.connections)?;
+        let start = Instant::now();
+        crate::lockstep::run(scenario, "bench", &mut slave, &wiring, None, |_| {}).map_err(|a| a.error)?;
+        Ok(start.elapsed().as_secs_f64())
+    })
+}
+
 /// Runs every measurement and writes the report to `out`.
 pub fn run(scenario_path: &Path, out: &Path, rounds: usize) -> Result<String> {
     let scenario = Scenario::load(scenario_path)?;
@@ -156,6 +169,7 @@ pub fn run(scenario_path: &Path, out: &Path, rounds: usize) -> Result<String> {
     let none = best_of(5, || wall(&mut orchestrate("none", "none")))?;
     let soft = best_of(3, || wall(&mut orchestrate("spawn", "soft")))?;
     let solve = solve_times(3)?;
+    let fmu_loop = fmu_loop_seconds(&scenario, 5)?;
     let python: PathBuf = PathBuf::from(".venv/bin/python");
     let fmpy = if python.exists() { fmpy_seconds(&python, &scenario.fmu.path, scenario.experiment.stop, scenario.experiment.step, 3).ok() } else { None };
     let _ = std::fs::remove_dir_all(&tmp);
@@ -171,6 +185,7 @@ pub fn run(scenario_path: &Path, out: &Path, rounds: usize) -> Result<String> {
     ));
     md.push_str(&format!("| same, mean | {:.0} us | {:.0} us | {:.2}x | |\n", proto.mean, raw.mean, proto.mean / raw.mean));
     md.push_str(&format!("| same, p99 | {:.0} us | {:.0} us | {:.2}x | |\n", proto.p99, raw.p99, proto.p99 / raw.p99));
+    md.push_str(&format!("| FMU alone through the `fmi` crate: {simulated} s scenario at default accuracy, every output read each step (after loading) | {:.2} ms | {simulated} s simulated | {:.0}x real time | >= 1000x |\n", fmu_loop * 1e3, simulated / fmu_loop));
     match fmpy {
         Some(f) => md.push_str(&format!("| FMU alone, {simulated} s scenario: `orchestrator run --controller none` (whole process, FMU unzip included) | {:.3} s | `fmpy.simulate_fmu`: {:.3} s | {:.2}x faster | faster than fmpy |\n", none, f, f / none)),
         None => md.push_str(&format!("| FMU alone: `orchestrator run --controller none` | {none:.3} s | fmpy not available (no .venv) | | |\n")),
@@ -178,7 +193,8 @@ pub fn run(scenario_path: &Path, out: &Path, rounds: usize) -> Result<String> {
     md.push_str(&format!("| CDEOLOC solve per control step (soft-grasp, in process), p50 | {:.0} us | control period {:.0} us | {:.3} | |\n", solve.p50, period_us, solve.p50 / period_us));
     md.push_str(&format!("| CDEOLOC solve per control step, p99 | {:.0} us | control period {:.0} us | {:.3} | p99 < 2000 us |\n", solve.p99, period_us, solve.p99 / period_us));
     md.push_str(&format!("| full paper scenario with soft-grasp: `orchestrator run` (process start, controller spawn, FMU unzip) | {:.3} s | {simulated} s simulated | {:.1}x real time | < 0.5 s |\n", soft, simulated / soft));
-    md.push_str("\nThe FMU alone through its C ABI is measured by criterion: `cargo bench -p plant-fmu --bench fmu` (see the README).\n");
+    md.push_str("\nThe FMU through its C ABI in process is also measured by criterion: `cargo bench -p plant-fmu --bench fmu`.\n");
+    md.push_str("The integrator's cost was profiled with callgrind before tuning (`valgrind --tool=callgrind target/release/examples/scenario`): the equations of motion dominate, so the gains came from fewer evaluations (an error scale relative to each state's magnitude) rather than from the integrator's bookkeeping.\n");
     if let Some(dir) = out.parent() {
         std::fs::create_dir_all(dir)?;
     }

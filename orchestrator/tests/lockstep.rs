@@ -262,3 +262,42 @@ fn the_controller_exits_cleanly_on_sigterm_and_sigint() {
         assert!(status.success(), "{signal}: exit status {status:?}");
     }
 }
+
+#[test]
+fn monitor_prints_a_line_per_stiffness_sample() {
+    fmu_exists();
+    let port = free_port();
+    let _ctrl = controller(port, "fixed");
+    let monitor = orchestrator()
+        .args(["monitor", "--run", "watched", "--count", "500", "--connect", &format!("tcp/127.0.0.1:{port}")])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut monitor = Proc(monitor);
+    // the monitor says when it listens
+    let mut err = std::io::BufReader::new(monitor.0.stderr.take().unwrap());
+    let mut line = String::new();
+    std::io::BufRead::read_line(&mut err, &mut line).unwrap();
+    assert!(line.contains("listening on vsj/watched/stiffness"), "{line}");
+    std::thread::sleep(Duration::from_millis(300));
+    let dir = temp_dir("monitored");
+    let o = orchestrator()
+        .args(["run", "scenarios/paper.toml", "--controller", "external", "--policy", "fixed", "--run", "watched", "--no-plots"])
+        .args(["--connect", &format!("tcp/127.0.0.1:{port}"), "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while monitor.0.try_wait().unwrap().is_none() {
+        assert!(Instant::now() < deadline, "the monitor did not see 500 samples");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let mut out = String::new();
+    std::io::Read::read_to_string(monitor.0.stdout.as_mut().unwrap(), &mut out).unwrap();
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(lines.len(), 500);
+    assert!(lines[0].starts_with("seq     0") && lines[499].starts_with("seq   499"), "{} / {}", lines[0], lines[499]);
+    std::fs::remove_dir_all(dir).unwrap();
+}
