@@ -313,6 +313,11 @@ impl Model {
         let lay = self.layout;
         forward_kinematics(self, &y[lay.pos()], ws);
         body_velocities(ws, &y[lay.vel()]);
+        self.momentum_of_kinematics(ws)
+    }
+
+    /// [`Model::momentum`] from kinematics and body velocities already in `ws`.
+    pub fn momentum_of_kinematics(&self, ws: &Workspace) -> Momentum {
         let (mut px, mut py, mut l_origin) = (0.0, 0.0, 0.0);
         let (mut mass, mut mcx, mut mcy) = (0.0, 0.0, 0.0);
         for j in 0..=self.n() {
@@ -338,6 +343,12 @@ impl Model {
         let lay = self.layout;
         forward_kinematics(self, &y[lay.pos()], ws);
         body_velocities(ws, &y[lay.vel()]);
+        self.energy_of_kinematics(ws, y, drive)
+    }
+
+    /// [`Model::energy`] from kinematics and body velocities already in `ws`.
+    pub fn energy_of_kinematics(&self, ws: &mut Workspace, y: &[f64], drive: &Drive) -> f64 {
+        let lay = self.layout;
         let mut energy = 0.0;
         for j in 0..=self.n() {
             let inertia = Inertia::body(self.body_mass[j], self.body_inertia[j], ws.com[j]);

@@ -350,8 +350,8 @@ impl Plant {
         out.base_omega = y[lay.nq() + 2];
         let tip_v = ws.velocity[n].point_velocity(ws.tip);
         (out.ee_x, out.ee_y, out.ee_vx, out.ee_vy) = (ws.tip[0], ws.tip[1], tip_v[0], tip_v[1]);
-        let mut k = vec![0.0; n];
-        let mut dk = vec![0.0; n];
+        let mut k = std::mem::take(&mut ws.k);
+        let mut dk = std::mem::take(&mut ws.dk);
         model.joint_stiffness(y, &self.drive, &mut k, &mut dk);
         let per_joint = |f: &dyn Fn(usize) -> f64, v: &mut Vec<f64>| {
             v.clear();
@@ -370,9 +370,11 @@ impl Plant {
             &|i| 0.5 * model.deflection(y, i).powi(2) * dk[i],
             &mut out.tau_resist,
         );
-        let p = model.momentum(ws, y);
+        ws.k = k;
+        ws.dk = dk;
+        let p = model.momentum_of_kinematics(ws);
         (out.momentum_px, out.momentum_py, out.momentum_l) = (p.px, p.py, p.l);
-        out.energy = model.energy(ws, y, &self.drive);
+        out.energy = model.energy_of_kinematics(ws, y, &self.drive);
         out.contact = Self::impact_active(&self.params.impact, self.time);
     }
 
