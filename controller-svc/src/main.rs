@@ -100,9 +100,11 @@ fn main() -> anyhow::Result<()> {
     if let Some(Command::Echo { reply_bytes }) = cli.command {
         let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         let flag = stop.clone();
-        ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed)).context("installing the signal handler")?;
+        ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed))
+            .context("installing the signal handler")?;
         let config = service::zenoh_config(&cli.listen, &cli.connect, cli.zenoh_config.as_deref())?;
-        let session = zenoh::Wait::wait(zenoh::open(config)).map_err(|e| anyhow::anyhow!("opening the Zenoh session: {e}"))?;
+        let session = zenoh::Wait::wait(zenoh::open(config))
+            .map_err(|e| anyhow::anyhow!("opening the Zenoh session: {e}"))?;
         service::echo(&session, reply_bytes, stop)?;
         std::process::exit(0);
     }

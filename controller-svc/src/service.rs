@@ -47,7 +47,10 @@ pub fn zenoh_config(
     set("listen/endpoints", serde_json::to_string(listen)?)?;
     set("connect/endpoints", serde_json::to_string(connect)?)?;
     // Retry a refused connection soon rather than after Zenoh's default second.
-    set("connect/retry", "{period_init_ms: 50, period_max_ms: 1000, period_increase_factor: 2}".into())?;
+    set(
+        "connect/retry",
+        "{period_init_ms: 50, period_max_ms: 1000, period_increase_factor: 2}".into(),
+    )?;
     Ok(config)
 }
 
@@ -140,7 +143,11 @@ impl RunSettings {
         let kind = match table.remove("policy") {
             None => default_kind,
             Some(toml::Value::String(s)) => s.parse().map_err(|e: String| anyhow!(e))?,
-            Some(other) => return Err(anyhow!("per-run settings: policy must be a string, got {other}")),
+            Some(other) => {
+                return Err(anyhow!(
+                    "per-run settings: policy must be a string, got {other}"
+                ))
+            }
         };
         let settings: Settings = toml::Value::Table(table)
             .try_into()
@@ -468,7 +475,10 @@ impl Publisher {
                 }
             }
         });
-        Self { queue: Some(queue), thread: Some(thread) }
+        Self {
+            queue: Some(queue),
+            thread: Some(thread),
+        }
     }
 
     fn send(&self, p: Publication) {
@@ -488,9 +498,18 @@ impl Drop for Publisher {
 }
 
 fn publish(session: &Session, p: Publication) -> Result<()> {
-    let Publication { run, reply, request, encoding } = p;
+    let Publication {
+        run,
+        reply,
+        request,
+        encoding,
+    } = p;
     let put = |key: String, bytes: Vec<u8>| {
-        session.put(key, bytes).encoding(encoding.mime()).wait().map_err(|e| anyhow!("publish: {e}"))
+        session
+            .put(key, bytes)
+            .encoding(encoding.mime())
+            .wait()
+            .map_err(|e| anyhow!("publish: {e}"))
     };
     let sample = StiffnessSample {
         version: VERSION,
@@ -500,7 +519,10 @@ fn publish(session: &Session, p: Publication) -> Result<()> {
         k_actual: request.state.k.clone(),
         k_desired: reply.k_desired.clone(),
     };
-    put(keys::stiffness(&run), codec::encode(&sample, encoding).map_err(|e| anyhow!("{e}"))?)?;
+    put(
+        keys::stiffness(&run),
+        codec::encode(&sample, encoding).map_err(|e| anyhow!("{e}"))?,
+    )?;
     if let Some(stats) = reply.stats {
         let o = OptimizerSample {
             t: request.t,
@@ -509,23 +531,55 @@ fn publish(session: &Session, p: Publication) -> Result<()> {
             evaluations: stats.evaluations,
             solve_us: stats.solve_us,
         };
-        put(keys::optimizer(&run), codec::encode(&o, encoding).map_err(|e| anyhow!("{e}"))?)?;
+        put(
+            keys::optimizer(&run),
+            codec::encode(&o, encoding).map_err(|e| anyhow!("{e}"))?,
+        )?;
     }
-    let telemetry = Telemetry { version: VERSION, run: run.clone(), seq: reply.seq, t: request.t, state: request.state, command: reply };
-    put(keys::telemetry(&run), codec::encode(&telemetry, encoding).map_err(|e| anyhow!("{e}"))?)?;
+    let telemetry = Telemetry {
+        version: VERSION,
+        run: run.clone(),
+        seq: reply.seq,
+        t: request.t,
+        state: request.state,
+        command: reply,
+    };
+    put(
+        keys::telemetry(&run),
+        codec::encode(&telemetry, encoding).map_err(|e| anyhow!("{e}"))?,
+    )?;
     Ok(())
 }
 
 fn answer(publisher: &Publisher, query: &Query, answer: Answer) -> Result<()> {
     match answer {
-        Answer::Reply { run, reply, request, encoding } => {
+        Answer::Reply {
+            run,
+            reply,
+            request,
+            encoding,
+        } => {
             let bytes = codec::encode(&reply, encoding).map_err(|e| anyhow!("{e}"))?;
-            query.reply(query.key_expr().clone(), bytes).encoding(encoding.mime()).wait().map_err(|e| anyhow!("reply: {e}"))?;
-            publisher.send(Publication { run, reply, request, encoding });
+            query
+                .reply(query.key_expr().clone(), bytes)
+                .encoding(encoding.mime())
+                .wait()
+                .map_err(|e| anyhow!("reply: {e}"))?;
+            publisher.send(Publication {
+                run,
+                reply,
+                request,
+                encoding,
+            });
         }
         Answer::Refuse { error, encoding } => {
-            let bytes = codec::encode(&error.error.reply(error.seq), encoding).map_err(|e| anyhow!("{e}"))?;
-            query.reply_err(bytes).encoding(encoding.mime()).wait().map_err(|e| anyhow!("reply_err: {e}"))?;
+            let bytes = codec::encode(&error.error.reply(error.seq), encoding)
+                .map_err(|e| anyhow!("{e}"))?;
+            query
+                .reply_err(bytes)
+                .encoding(encoding.mime())
+                .wait()
+                .map_err(|e| anyhow!("reply_err: {e}"))?;
         }
     }
     Ok(())
@@ -627,12 +681,22 @@ pub fn serve_scope(
 /// A raw responder for benchmarks: answers every query on `vsj/*/controller/step` with
 /// `reply_bytes` fixed bytes, decoding nothing. It is the baseline that the lockstep overhead is measured against.
 pub fn echo(session: &Session, reply_bytes: usize, stop: Arc<AtomicBool>) -> Result<()> {
-    let queryable = session.declare_queryable(keys::STEP_ALL_RUNS).wait().map_err(|e| anyhow!("declaring the echo queryable: {e}"))?;
-    let _token = session.liveliness().declare_token(keys::alive("*")).wait().map_err(|e| anyhow!("declaring the token: {e}"))?;
+    let queryable = session
+        .declare_queryable(keys::STEP_ALL_RUNS)
+        .wait()
+        .map_err(|e| anyhow!("declaring the echo queryable: {e}"))?;
+    let _token = session
+        .liveliness()
+        .declare_token(keys::alive("*"))
+        .wait()
+        .map_err(|e| anyhow!("declaring the token: {e}"))?;
     let reply = vec![0u8; reply_bytes];
     while !stop.load(Ordering::Relaxed) {
         if let Ok(Some(query)) = queryable.recv_timeout(Duration::from_millis(100)) {
-            let _ = query.reply(query.key_expr().clone(), reply.clone()).encoding(Encoding::Bincode.mime()).wait();
+            let _ = query
+                .reply(query.key_expr().clone(), reply.clone())
+                .encoding(Encoding::Bincode.mime())
+                .wait();
         }
     }
     Ok(())
@@ -666,8 +730,16 @@ mod tests {
         let fixed = "policy = \"fixed\"\n[fixed]\nmode = \"direct\"\nstiffness = 1234.0\n";
         pending.configure("a", fixed, service.kind()).unwrap();
         assert_eq!(start(&mut service, "a").k_cmd, vec![1234.0; 2]);
-        assert_eq!(start(&mut service, "b").k_cmd, vec![3000.0; 2], "another run keeps the defaults");
-        assert_eq!(start(&mut service, "a").k_cmd, vec![3000.0; 2], "the settings were consumed by the start");
+        assert_eq!(
+            start(&mut service, "b").k_cmd,
+            vec![3000.0; 2],
+            "another run keeps the defaults"
+        );
+        assert_eq!(
+            start(&mut service, "a").k_cmd,
+            vec![3000.0; 2],
+            "the settings were consumed by the start"
+        );
     }
 
     #[test]
@@ -681,7 +753,10 @@ mod tests {
             ("[fixed]\nstiffness = -1.0\n", "stiffness"),
             ("not toml", "per-run settings"),
         ] {
-            let err = pending.configure("a", text, service.kind()).unwrap_err().to_string();
+            let err = pending
+                .configure("a", text, service.kind())
+                .unwrap_err()
+                .to_string();
             assert!(err.contains(needle), "{text:?}: {err}");
         }
         assert!(pending.configure("a/b", "", service.kind()).is_err());

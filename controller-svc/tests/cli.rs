@@ -94,15 +94,30 @@ fn serving_refuses_bad_settings_and_run_ids_at_start_up() {
     std::fs::create_dir_all(&dir).unwrap();
     let bad = dir.join("bad.toml");
     std::fs::write(&bad, "[soft_grasp]\nmode = \"direct\"\nhorizon = 3\n").unwrap();
-    let out = binary().args(["--listen", "tcp/127.0.0.1:0", "--config"]).arg(&bad).output().unwrap();
+    let out = binary()
+        .args(["--listen", "tcp/127.0.0.1:0", "--config"])
+        .arg(&bad)
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("line 3") && err.contains("horizon"), "{err}");
     std::fs::write(&bad, "[soft_grasp.absmc]\nbeta = 0.01\n").unwrap();
-    let out = binary().args(["--listen", "tcp/127.0.0.1:0", "--config"]).arg(&bad).output().unwrap();
+    let out = binary()
+        .args(["--listen", "tcp/127.0.0.1:0", "--config"])
+        .arg(&bad)
+        .output()
+        .unwrap();
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("beta"), "{}", String::from_utf8_lossy(&out.stderr));
-    let out = binary().args(["--listen", "tcp/127.0.0.1:0", "--run", "a/b"]).output().unwrap();
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("beta"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = binary()
+        .args(["--listen", "tcp/127.0.0.1:0", "--run", "a/b"])
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     std::fs::remove_dir_all(dir).unwrap();
 }

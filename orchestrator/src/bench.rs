@@ -32,7 +32,11 @@ struct Stats {
 fn stats(mut v: Vec<f64>) -> Stats {
     v.sort_by(f64::total_cmp);
     let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
-    Stats { p50: percentile(&v, 0.5), p99: percentile(&v, 0.99), mean }
+    Stats {
+        p50: percentile(&v, 0.5),
+        p99: percentile(&v, 0.99),
+        mean,
+    }
 }
 
 fn spawn(args: &[&str]) -> Result<ChildGuard> {
@@ -53,23 +57,58 @@ fn spawn(args: &[&str]) -> Result<ChildGuard> {
 /// the same sizes against its echo responder, interleaved in rounds.
 fn lockstep_overhead(scenario: &Scenario, rounds: usize) -> Result<(Stats, Stats, usize, usize)> {
     let e = &scenario.experiment;
-    let mut slave = Slave::open(&scenario.fmu.path, "bench", &scenario.parameters, e.start, e.stop)?;
+    let mut slave = Slave::open(
+        &scenario.fmu.path,
+        "bench",
+        &scenario.parameters,
+        e.start,
+        e.stop,
+    )?;
     let wiring = Wiring::resolve(&slave, &scenario.connections)?;
     let mut values = vec![0.0; slave.outputs().len()];
     slave.read_outputs(&mut values)?;
     let state = wiring.state(&values);
     let fixed = spawn(&["--policy", "fixed"])?;
-    let echo_probe = StepRequest { version: VERSION, run: "bench".into(), seq: 0, t: 0.0, dt: e.step, contact: false, state: state.clone() };
-    let request_bytes = codec::encode(&echo_probe, Encoding::Bincode).map_err(|e| anyhow!("{e}"))?.len();
+    let echo_probe = StepRequest {
+        version: VERSION,
+        run: "bench".into(),
+        seq: 0,
+        t: 0.0,
+        dt: e.step,
+        contact: false,
+        state: state.clone(),
+    };
+    let request_bytes = codec::encode(&echo_probe, Encoding::Bincode)
+        .map_err(|e| anyhow!("{e}"))?
+        .len();
     let session = link::open(link::zenoh_config(&[], &[fixed.endpoint.clone()], None)?)?;
-    let controller = Controller::connect(&session, "bench", Encoding::Bincode, Duration::from_secs(2), Duration::from_secs(10))?;
-    let first = controller.step(&echo_probe, wiring.joints()).map_err(|e| anyhow!("{e}"))?;
-    let reply_bytes = codec::encode(&first, Encoding::Bincode).map_err(|e| anyhow!("{e}"))?.len();
+    let controller = Controller::connect(
+        &session,
+        "bench",
+        Encoding::Bincode,
+        Duration::from_secs(2),
+        Duration::from_secs(10),
+    )?;
+    let first = controller
+        .step(&echo_probe, wiring.joints())
+        .map_err(|e| anyhow!("{e}"))?;
+    let reply_bytes = codec::encode(&first, Encoding::Bincode)
+        .map_err(|e| anyhow!("{e}"))?
+        .len();
     let echo = spawn(&["echo", "--reply-bytes", &reply_bytes.to_string()])?;
     let raw_session = link::open(link::zenoh_config(&[], &[echo.endpoint.clone()], None)?)?;
-    let raw = raw_session.declare_querier("vsj/raw/controller/step").timeout(Duration::from_secs(2)).wait().map_err(|e| anyhow!("{e}"))?;
+    let raw = raw_session
+        .declare_querier("vsj/raw/controller/step")
+        .timeout(Duration::from_secs(2))
+        .wait()
+        .map_err(|e| anyhow!("{e}"))?;
     let deadline = Instant::now() + Duration::from_secs(10);
-    while !raw.matching_status().wait().map(|s| s.matching()).unwrap_or(false) {
+    while !raw
+        .matching_status()
+        .wait()
+        .map(|s| s.matching())
+        .unwrap_or(false)
+    {
         if Instant::now() > deadline {
             return Err(anyhow!("the echo responder did not come up"));
         }
@@ -80,16 +119,30 @@ fn lockstep_overhead(scenario: &Scenario, rounds: usize) -> Result<(Stats, Stats
     let mut seq = 1u64;
     for round in 0..rounds {
         for _ in 0..10 {
-            let request = StepRequest { seq, t: seq as f64 * e.step, ..echo_probe.clone() };
+            let request = StepRequest {
+                seq,
+                t: seq as f64 * e.step,
+                ..echo_probe.clone()
+            };
             let start = Instant::now();
-            controller.step(&request, wiring.joints()).map_err(|e| anyhow!("{e}"))?;
+            controller
+                .step(&request, wiring.joints())
+                .map_err(|e| anyhow!("{e}"))?;
             if round > 0 {
                 proto.push(start.elapsed().as_secs_f64() * 1e6);
             }
             seq += 1;
             let start = Instant::now();
-            let replies = raw.get().payload(payload.clone()).encoding(Encoding::Bincode.mime()).wait().map_err(|e| anyhow!("{e}"))?;
-            let reply = replies.recv_timeout(Duration::from_secs(2)).map_err(|e| anyhow!("{e}"))?.ok_or_else(|| anyhow!("no echo reply"))?;
+            let replies = raw
+                .get()
+                .payload(payload.clone())
+                .encoding(Encoding::Bincode.mime())
+                .wait()
+                .map_err(|e| anyhow!("{e}"))?;
+            let reply = replies
+                .recv_timeout(Duration::from_secs(2))
+                .map_err(|e| anyhow!("{e}"))?
+                .ok_or_else(|| anyhow!("no echo reply"))?;
             let _ = reply.result().map(|s| s.payload().to_bytes().len());
             if round > 0 {
                 bytes.push(start.elapsed().as_secs_f64() * 1e6);
@@ -103,7 +156,11 @@ fn wall(cmd: &mut Command) -> Result<f64> {
     let start = Instant::now();
     let out = cmd.stdout(Stdio::null()).stderr(Stdio::piped()).output()?;
     if !out.status.success() {
-        return Err(anyhow!("{:?} failed: {}", cmd, String::from_utf8_lossy(&out.stderr)));
+        return Err(anyhow!(
+            "{:?} failed: {}",
+            cmd,
+            String::from_utf8_lossy(&out.stderr)
+        ));
     }
     Ok(start.elapsed().as_secs_f64())
 }
@@ -122,11 +179,20 @@ fn fmpy_seconds(python: &Path, fmu: &Path, stop: f64, step: f64, n: usize) -> Re
         "import time, fmpy\nbest = 1e9\nfor _ in range({n}):\n    t = time.perf_counter()\n    fmpy.simulate_fmu({fmu:?}, fmi_type='CoSimulation', stop_time={stop}, output_interval={step}, start_values={{'stiffness_mode': 1}})\n    best = min(best, time.perf_counter() - t)\nprint(best)\n",
         fmu = fmu.display().to_string()
     );
-    let out = Command::new(python).args(["-c", &script]).output().context("running fmpy")?;
+    let out = Command::new(python)
+        .args(["-c", &script])
+        .output()
+        .context("running fmpy")?;
     if !out.status.success() {
-        return Err(anyhow!("fmpy failed: {}", String::from_utf8_lossy(&out.stderr)));
+        return Err(anyhow!(
+            "fmpy failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        ));
     }
-    String::from_utf8_lossy(&out.stdout).trim().parse().context("fmpy timing")
+    String::from_utf8_lossy(&out.stdout)
+        .trim()
+        .parse()
+        .context("fmpy timing")
 }
 
 /// Solve times of the soft-grasp policy over the paper scenario, in process.
@@ -135,9 +201,17 @@ fn solve_times(runs: usize) -> Result<Stats> {
     let mut params = vsj_dynamics::Params::default();
     params.stiffness_mode = vsj_dynamics::StiffnessMode::Direct;
     for _ in 0..runs {
-        let mut policy = controller::policy::SoftGrasp::new(controller::policy::SoftGraspConfig::default()).map_err(|e| anyhow!("{e}"))?;
-        let samples = controller::simulation::run_closed_loop(&mut policy, params.clone(), 500, 0.01).map_err(|e| anyhow!("{e}"))?;
-        solve.extend(samples.iter().filter_map(|s| s.command.as_ref()?.stats.map(|st| st.solve_us as f64)));
+        let mut policy =
+            controller::policy::SoftGrasp::new(controller::policy::SoftGraspConfig::default())
+                .map_err(|e| anyhow!("{e}"))?;
+        let samples =
+            controller::simulation::run_closed_loop(&mut policy, params.clone(), 500, 0.01)
+                .map_err(|e| anyhow!("{e}"))?;
+        solve.extend(
+            samples
+                .iter()
+                .filter_map(|s| s.command.as_ref()?.stats.map(|st| st.solve_us as f64)),
+        );
     }
     Ok(stats(solve))
 }
@@ -147,10 +221,17 @@ fn solve_times(runs: usize) -> Result<Stats> {
 fn fmu_loop_seconds(scenario: &Scenario, n: usize) -> Result<f64> {
     let e = &scenario.experiment;
     best_of(n, || {
-        let mut slave = Slave::open(&scenario.fmu.path, "bench-fmu", &scenario.parameters, e.start, e.stop)?;
+        let mut slave = Slave::open(
+            &scenario.fmu.path,
+            "bench-fmu",
+            &scenario.parameters,
+            e.start,
+            e.stop,
+        )?;
         let wiring = Wiring::resolve(&slave, &scenario.connections)?;
         let start = Instant::now();
-        crate::lockstep::run(scenario, "bench", &mut slave, &wiring, None, |_| {}).map_err(|a| a.error)?;
+        crate::lockstep::run(scenario, "bench", &mut slave, &wiring, None, |_| {})
+            .map_err(|a| a.error)?;
         Ok(start.elapsed().as_secs_f64())
     })
 }
@@ -163,7 +244,9 @@ pub fn run(scenario_path: &Path, out: &Path, rounds: usize) -> Result<String> {
     let (proto, raw, request_bytes, reply_bytes) = lockstep_overhead(&scenario, rounds)?;
     let orchestrate = |controller: &str, out: &str| {
         let mut c = Command::new(&exe);
-        c.args(["run", "--no-plots", "--controller", controller, "--out"]).arg(tmp.join(out)).arg(scenario_path);
+        c.args(["run", "--no-plots", "--controller", controller, "--out"])
+            .arg(tmp.join(out))
+            .arg(scenario_path);
         c
     };
     let none = best_of(5, || wall(&mut orchestrate("none", "none")))?;
@@ -171,20 +254,43 @@ pub fn run(scenario_path: &Path, out: &Path, rounds: usize) -> Result<String> {
     let solve = solve_times(3)?;
     let fmu_loop = fmu_loop_seconds(&scenario, 5)?;
     let python: PathBuf = PathBuf::from(".venv/bin/python");
-    let fmpy = if python.exists() { fmpy_seconds(&python, &scenario.fmu.path, scenario.experiment.stop, scenario.experiment.step, 3).ok() } else { None };
+    let fmpy = if python.exists() {
+        fmpy_seconds(
+            &python,
+            &scenario.fmu.path,
+            scenario.experiment.stop,
+            scenario.experiment.step,
+            3,
+        )
+        .ok()
+    } else {
+        None
+    };
     let _ = std::fs::remove_dir_all(&tmp);
     let period_us = scenario.experiment.step * 1e6;
     let simulated = scenario.experiment.stop - scenario.experiment.start;
     let mut md = String::new();
     md.push_str("# Performance\n\n");
     md.push_str(&format!("Generated by `orchestrator bench {}` on this machine ({} cores). Each figure is measured in the same run as its baseline.\n\n", scenario_path.display(), std::thread::available_parallelism().map_or(0, |n| n.get())));
-    md.push_str("| measurement | value | baseline (same run) | ratio | target |\n|---|---|---|---|---|\n");
+    md.push_str(
+        "| measurement | value | baseline (same run) | ratio | target |\n|---|---|---|---|---|\n",
+    );
     md.push_str(&format!(
         "| lockstep round trip per step (encode, Zenoh get/reply to controller-svc `fixed`, decode), p50 | {:.0} us | raw Zenoh get/reply of the same sizes ({request_bytes} B / {reply_bytes} B) to a separate process: {:.0} us | {:.2}x | <= 1.2x |\n",
         proto.p50, raw.p50, proto.p50 / raw.p50
     ));
-    md.push_str(&format!("| same, mean | {:.0} us | {:.0} us | {:.2}x | |\n", proto.mean, raw.mean, proto.mean / raw.mean));
-    md.push_str(&format!("| same, p99 | {:.0} us | {:.0} us | {:.2}x | |\n", proto.p99, raw.p99, proto.p99 / raw.p99));
+    md.push_str(&format!(
+        "| same, mean | {:.0} us | {:.0} us | {:.2}x | |\n",
+        proto.mean,
+        raw.mean,
+        proto.mean / raw.mean
+    ));
+    md.push_str(&format!(
+        "| same, p99 | {:.0} us | {:.0} us | {:.2}x | |\n",
+        proto.p99,
+        raw.p99,
+        proto.p99 / raw.p99
+    ));
     md.push_str(&format!("| FMU alone through the `fmi` crate: {simulated} s scenario at default accuracy, every output read each step (after loading) | {:.2} ms | {simulated} s simulated | {:.0}x real time | >= 1000x |\n", fmu_loop * 1e3, simulated / fmu_loop));
     match fmpy {
         Some(f) => md.push_str(&format!("| FMU alone, {simulated} s scenario: `orchestrator run --controller none` (whole process, FMU unzip included) | {:.3} s | `fmpy.simulate_fmu`: {:.3} s | {:.2}x faster | faster than fmpy |\n", none, f, f / none)),

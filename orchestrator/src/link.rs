@@ -156,11 +156,17 @@ impl Controller {
                     // no queryable matched (e.g. the controller just died): give its token a moment to go
                     std::thread::sleep(Duration::from_millis(20));
                     self.check_alive(t)?;
-                    return Err(LinkError::Timeout { t, timeout_ms: self.timeout.as_millis() as u64 });
+                    return Err(LinkError::Timeout {
+                        t,
+                        timeout_ms: self.timeout.as_millis() as u64,
+                    });
                 }
                 _ => {
                     self.check_alive(t)?;
-                    return Err(LinkError::Timeout { t, timeout_ms: self.timeout.as_millis() as u64 });
+                    return Err(LinkError::Timeout {
+                        t,
+                        timeout_ms: self.timeout.as_millis() as u64,
+                    });
                 }
             };
             match reply.result() {

@@ -173,7 +173,11 @@ fn main() -> Result<()> {
             )?;
             eprintln!("results in {}", out.display());
         }
-        Command::Bench { scenario, out, rounds } => {
+        Command::Bench {
+            scenario,
+            out,
+            rounds,
+        } => {
             print!("{}", orchestrator::bench::run(&scenario, &out, rounds)?);
         }
         Command::Sweep {
@@ -218,7 +222,10 @@ fn main() -> Result<()> {
                 show_progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
             };
             let outcome = sweep::run(&scenario, &options)?;
-            println!("{}", serde_json::to_string_pretty(&outcome.summary["aggregate"])?);
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&outcome.summary["aggregate"])?
+            );
             eprintln!(
                 "{} runs on {} workers in {:.2} s; results in {}",
                 outcome.runs.len(),

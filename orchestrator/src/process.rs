@@ -91,14 +91,19 @@ fn wait_for_port(guard: &mut ChildGuard, port: u16, wait: std::time::Duration) -
     let deadline = std::time::Instant::now() + wait;
     let address = std::net::SocketAddr::from(([127, 0, 0, 1], port));
     loop {
-        if std::net::TcpStream::connect_timeout(&address, std::time::Duration::from_millis(50)).is_ok() {
+        if std::net::TcpStream::connect_timeout(&address, std::time::Duration::from_millis(50))
+            .is_ok()
+        {
             return Ok(());
         }
         if let Some(status) = guard.child.try_wait()? {
             return Err(anyhow!("the controller exited during start-up ({status})"));
         }
         if std::time::Instant::now() > deadline {
-            return Err(anyhow!("the controller did not listen on 127.0.0.1:{port} within {} s", wait.as_secs()));
+            return Err(anyhow!(
+                "the controller did not listen on 127.0.0.1:{port} within {} s",
+                wait.as_secs()
+            ));
         }
         std::thread::sleep(std::time::Duration::from_millis(2));
     }

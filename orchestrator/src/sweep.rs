@@ -366,8 +366,15 @@ fn run_one(
     let wait = Duration::from_millis(scenario.controller.wait_ms);
     let controller = Controller::connect(session, run_id, encoding, timeout, wait)?;
     configure(session, run_id, settings, timeout)?;
-    let trajectory = lockstep::run(scenario, run_id, &mut slave, &wiring, Some(&controller), |_| {})
-        .map_err(|aborted| aborted.error)?;
+    let trajectory = lockstep::run(
+        scenario,
+        run_id,
+        &mut slave,
+        &wiring,
+        Some(&controller),
+        |_| {},
+    )
+    .map_err(|aborted| aborted.error)?;
     Ok(metrics::of_trajectory(&trajectory, wiring.joints()))
 }
 
@@ -527,7 +534,11 @@ pub fn run(scenario_path: &Path, options: &SweepOptions) -> Result<SweepOutcome>
     };
     let workers = options
         .workers
-        .unwrap_or(if remote && prefixes[0].is_empty() { cores } else { prefixes.len() })
+        .unwrap_or(if remote && prefixes[0].is_empty() {
+            cores
+        } else {
+            prefixes.len()
+        })
         .clamp(1, jobs.len().max(1));
 
     let bar = if options.show_progress {
@@ -609,7 +620,12 @@ pub fn run(scenario_path: &Path, options: &SweepOptions) -> Result<SweepOutcome>
         options.out.join("sweep.json"),
         serde_json::to_string_pretty(&summary)? + "\n",
     )?;
-    write_plot(&options.out.join("sweep.png"), &axes[0], &runs, &options.policies)?;
+    write_plot(
+        &options.out.join("sweep.png"),
+        &axes[0],
+        &runs,
+        &options.policies,
+    )?;
     drop(session);
     let failed = runs.iter().filter(|r| r.metrics.is_err()).count();
     if failed > 0 {
@@ -629,7 +645,8 @@ pub fn run(scenario_path: &Path, options: &SweepOptions) -> Result<SweepOutcome>
 
 /// `sweep.csv`: index, run id, swept values, policy, the five metrics, wall time, error.
 fn write_csv(path: &Path, axes: &[Axis], runs: &[RunResult]) -> Result<()> {
-    let mut w = csv::Writer::from_path(path).with_context(|| format!("writing {}", path.display()))?;
+    let mut w =
+        csv::Writer::from_path(path).with_context(|| format!("writing {}", path.display()))?;
     let mut header: Vec<String> = vec!["run".into(), "run_id".into()];
     header.extend(axes.iter().map(Axis::column));
     header.push("policy".into());
@@ -641,7 +658,11 @@ fn write_csv(path: &Path, axes: &[Axis], runs: &[RunResult]) -> Result<()> {
         row.extend(r.values.iter().map(|v| v.to_string()));
         row.push(r.policy.clone());
         match &r.metrics {
-            Ok(m) => row.extend(metrics::NAMES.iter().map(|n| metrics::get(m, n).to_string())),
+            Ok(m) => row.extend(
+                metrics::NAMES
+                    .iter()
+                    .map(|n| metrics::get(m, n).to_string()),
+            ),
             Err(_) => row.extend(metrics::NAMES.iter().map(|_| String::new())),
         }
         row.push(format!("{:.4}", r.wall_s));
@@ -696,7 +717,11 @@ fn write_plot(path: &Path, axis: &Axis, runs: &[RunResult], policies: &[String])
     crate::plots::ensure_font()?;
     const COLORS: [RGBColor; 2] = [RGBColor(200, 40, 40), RGBColor(30, 90, 200)];
     let panels = [
-        ("base_rate_p2p", "base-rate peak-to-peak after the impact", "rad/s"),
+        (
+            "base_rate_p2p",
+            "base-rate peak-to-peak after the impact",
+            "rad/s",
+        ),
         ("joint_rate_rms", "joint-rate RMS, last second", "rad/s"),
     ];
     let root = BitMapBackend::new(path, (1000, 560)).into_drawing_area();
@@ -709,7 +734,12 @@ fn write_plot(path: &Path, axis: &Axis, runs: &[RunResult], policies: &[String])
                 let pts = runs
                     .iter()
                     .filter(|r| &r.policy == p)
-                    .filter_map(|r| r.metrics.as_ref().ok().map(|m| (r.values[0], metrics::get(m, metric))))
+                    .filter_map(|r| {
+                        r.metrics
+                            .as_ref()
+                            .ok()
+                            .map(|m| (r.values[0], metrics::get(m, metric)))
+                    })
                     .filter(|(x, y)| x.is_finite() && y.is_finite())
                     .collect();
                 (p, pts)
@@ -719,7 +749,12 @@ fn write_plot(path: &Path, axis: &Axis, runs: &[RunResult], policies: &[String])
         if all.is_empty() {
             continue;
         }
-        let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        let (mut x0, mut x1, mut y0, mut y1) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
         for (x, y) in &all {
             x0 = x0.min(*x);
             x1 = x1.max(*x);
@@ -756,7 +791,10 @@ fn write_plot(path: &Path, axis: &Axis, runs: &[RunResult], policies: &[String])
                 .collect();
             medians.sort_by(|a, b| a.0.total_cmp(&b.0));
             chart
-                .draw_series(pts.iter().map(|(x, y)| Circle::new((*x, *y), 3, color.filled())))
+                .draw_series(
+                    pts.iter()
+                        .map(|(x, y)| Circle::new((*x, *y), 3, color.filled())),
+                )
                 .map_err(|e| anyhow!("{e}"))?
                 .label(policy.as_str())
                 .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
@@ -795,9 +833,20 @@ mod tests {
         assert_eq!(a.column(), "impact.Fy");
         assert_eq!(
             Axis::parse("link.a=1:2:1", AxisKind::Mismatch),
-            Err(SweepError::Mismatch { name: "link.a".into() })
+            Err(SweepError::Mismatch {
+                name: "link.a".into()
+            })
         );
-        for bad in ["x", "x=", "=1", "x=1:2", "x=2:1:1", "x=1:2:0", "x=a,b", "x=1:nan:1"] {
+        for bad in [
+            "x",
+            "x=",
+            "=1",
+            "x=1:2",
+            "x=2:1:1",
+            "x=1:2:0",
+            "x=a,b",
+            "x=1:nan:1",
+        ] {
             assert!(Axis::parse(bad, AxisKind::Plant).is_err(), "{bad}");
         }
     }
@@ -815,7 +864,9 @@ mod tests {
         let s1 = plan(&axes, Some(50), 7);
         assert_eq!(s1, plan(&axes, Some(50), 7));
         assert_ne!(s1, plan(&axes, Some(50), 8));
-        assert!(s1.iter().all(|p| (p[0] == 1.0 || p[0] == 2.0) && (10.0..=30.0).contains(&p[1])));
+        assert!(s1
+            .iter()
+            .all(|p| (p[0] == 1.0 || p[0] == 2.0) && (10.0..=30.0).contains(&p[1])));
     }
 
     #[test]
@@ -827,6 +878,9 @@ mod tests {
         let m = controller_model(&configured, &overrides, &factors);
         assert_eq!(m.base.m, 60.0);
         assert_eq!(m.base.j, configured.base.j);
-        assert!(m.links.iter().all(|l| l.j == configured.links[0].j * 1.2 && l.m == configured.links[0].m));
+        assert!(m
+            .links
+            .iter()
+            .all(|l| l.j == configured.links[0].j * 1.2 && l.m == configured.links[0].m));
     }
 }

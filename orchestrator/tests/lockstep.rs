@@ -9,7 +9,10 @@ use vsj_protocol::{ErrorReply, StiffnessSample};
 use zenoh::Wait;
 
 fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
 }
 
 fn orchestrator() -> Command {
@@ -21,12 +24,20 @@ fn orchestrator() -> Command {
 fn controller_binary() -> PathBuf {
     let exe = PathBuf::from(env!("CARGO_BIN_EXE_orchestrator"));
     let path = exe.with_file_name("controller-svc");
-    assert!(path.exists(), "{} missing: cargo build --release -p controller-svc", path.display());
+    assert!(
+        path.exists(),
+        "{} missing: cargo build --release -p controller-svc",
+        path.display()
+    );
     path
 }
 
 fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
 }
 
 /// A process killed and reaped when dropped.
@@ -41,7 +52,12 @@ impl Drop for Proc {
 
 fn controller(port: u16, policy: &str) -> Proc {
     let child = Command::new(controller_binary())
-        .args(["--listen", &format!("tcp/127.0.0.1:{port}"), "--policy", policy])
+        .args([
+            "--listen",
+            &format!("tcp/127.0.0.1:{port}"),
+            "--policy",
+            policy,
+        ])
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -58,7 +74,10 @@ fn temp_dir(name: &str) -> PathBuf {
 }
 
 fn fmu_exists() {
-    assert!(root().join("target/fmu/vsj_space_manipulator.fmu").exists(), "run cargo xtask fmu first");
+    assert!(
+        root().join("target/fmu/vsj_space_manipulator.fmu").exists(),
+        "run cargo xtask fmu first"
+    );
 }
 
 fn rows(csv: &Path) -> usize {
@@ -70,7 +89,8 @@ fn stderr(o: &Output) -> String {
 }
 
 fn client(port: u16) -> zenoh::Session {
-    let config = controller::service::zenoh_config(&[], &[format!("tcp/127.0.0.1:{port}")], None).unwrap();
+    let config =
+        controller::service::zenoh_config(&[], &[format!("tcp/127.0.0.1:{port}")], None).unwrap();
     zenoh::open(config).wait().unwrap()
 }
 
@@ -81,14 +101,28 @@ fn spawned_lockstep_run_is_complete_and_deterministic() {
     let mut csvs = vec![];
     for k in 0..2 {
         let out = dir.join(format!("run{k}"));
-        let o = orchestrator().args(["run", "scenarios/paper.toml", "--no-plots", "--out"]).arg(&out).output().unwrap();
+        let o = orchestrator()
+            .args(["run", "scenarios/paper.toml", "--no-plots", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
         assert!(o.status.success(), "{}", stderr(&o));
         assert_eq!(rows(&out.join("trajectory.csv")), 501);
-        let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-        assert!(summary["cases"]["soft-grasp"]["base_rate_p2p"].as_f64().unwrap() > 0.0);
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        assert!(
+            summary["cases"]["soft-grasp"]["base_rate_p2p"]
+                .as_f64()
+                .unwrap()
+                > 0.0
+        );
         csvs.push(std::fs::read(out.join("trajectory.csv")).unwrap());
     }
-    assert!(csvs[0] == csvs[1], "the same seed gives the same CSV, byte for byte");
+    assert!(
+        csvs[0] == csvs[1],
+        "the same seed gives the same CSV, byte for byte"
+    );
     std::fs::remove_dir_all(dir).unwrap();
 }
 
@@ -96,18 +130,34 @@ fn spawned_lockstep_run_is_complete_and_deterministic() {
 fn compare_writes_both_cases_and_plots() {
     fmu_exists();
     let dir = temp_dir("compare");
-    let o = orchestrator().args(["compare", "scenarios/paper.toml", "--out"]).arg(&dir).output().unwrap();
+    let o = orchestrator()
+        .args(["compare", "scenarios/paper.toml", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     for case in ["fixed", "soft-grasp"] {
         assert_eq!(rows(&dir.join(case).join("trajectory.csv")), 501);
     }
-    for png in ["base.png", "joints.png", "stiffness.png", "adjust_motor.png"] {
+    for png in [
+        "base.png",
+        "joints.png",
+        "stiffness.png",
+        "adjust_motor.png",
+    ] {
         let bytes = std::fs::read(dir.join(png)).unwrap();
-        assert!(bytes.starts_with(b"\x89PNG") && bytes.len() > 10_000, "{png}");
+        assert!(
+            bytes.starts_with(b"\x89PNG") && bytes.len() > 10_000,
+            "{png}"
+        );
     }
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     let ratio = summary["relative"]["base_rate_p2p"].as_f64().unwrap();
-    assert!(ratio < 0.75, "soft-grasp must cut the base-rate peak-to-peak clearly: ratio {ratio}");
+    assert!(
+        ratio < 0.75,
+        "soft-grasp must cut the base-rate peak-to-peak clearly: ratio {ratio}"
+    );
     std::fs::remove_dir_all(dir).unwrap();
 }
 
@@ -117,10 +167,21 @@ fn a_controller_killed_mid_run_ends_the_run_quickly_and_keeps_the_trajectory() {
     let port = free_port();
     let mut ctrl = controller(port, "soft-grasp");
     let session = client(port);
-    let subscriber = session.declare_subscriber("vsj/killed/stiffness").wait().unwrap();
+    let subscriber = session
+        .declare_subscriber("vsj/killed/stiffness")
+        .wait()
+        .unwrap();
     let dir = temp_dir("killed");
     let run = orchestrator()
-        .args(["run", "scenarios/paper.toml", "--controller", "external", "--run", "killed", "--no-plots"])
+        .args([
+            "run",
+            "scenarios/paper.toml",
+            "--controller",
+            "external",
+            "--run",
+            "killed",
+            "--no-plots",
+        ])
         .args(["--connect", &format!("tcp/127.0.0.1:{port}"), "--out"])
         .arg(&dir)
         .stdout(Stdio::null())
@@ -131,8 +192,12 @@ fn a_controller_killed_mid_run_ends_the_run_quickly_and_keeps_the_trajectory() {
     // Kill the controller once the run is well under way.
     let deadline = Instant::now() + Duration::from_secs(20);
     loop {
-        let sample = subscriber.recv_timeout(Duration::from_secs(5)).unwrap().expect("the run must publish stiffness samples");
-        let s: StiffnessSample = codec::decode(&sample.payload().to_bytes(), Encoding::Bincode).unwrap();
+        let sample = subscriber
+            .recv_timeout(Duration::from_secs(5))
+            .unwrap()
+            .expect("the run must publish stiffness samples");
+        let s: StiffnessSample =
+            codec::decode(&sample.payload().to_bytes(), Encoding::Bincode).unwrap();
         if s.seq >= 150 {
             break;
         }
@@ -144,7 +209,10 @@ fn a_controller_killed_mid_run_ends_the_run_quickly_and_keeps_the_trajectory() {
         if let Some(status) = run.0.try_wait().unwrap() {
             break status;
         }
-        assert!(killed_at.elapsed() < Duration::from_secs(5), "the orchestrator hangs after the controller died");
+        assert!(
+            killed_at.elapsed() < Duration::from_secs(5),
+            "the orchestrator hangs after the controller died"
+        );
         std::thread::sleep(Duration::from_millis(10));
     };
     let waited = killed_at.elapsed();
@@ -152,10 +220,19 @@ fn a_controller_killed_mid_run_ends_the_run_quickly_and_keeps_the_trajectory() {
     std::io::Read::read_to_string(run.0.stderr.as_mut().unwrap(), &mut err).unwrap();
     assert!(!status.success());
     eprintln!("the orchestrator stopped {waited:?} after the controller was killed");
-    assert!(waited < Duration::from_secs(2), "clear error within 2 s, took {waited:?}");
-    assert!(err.contains("went away") || err.contains("did not answer"), "{err}");
+    assert!(
+        waited < Duration::from_secs(2),
+        "clear error within 2 s, took {waited:?}"
+    );
+    assert!(
+        err.contains("went away") || err.contains("did not answer"),
+        "{err}"
+    );
     let kept = rows(&dir.join("trajectory.csv"));
-    assert!((150..501).contains(&kept), "partial trajectory of {kept} rows");
+    assert!(
+        (150..501).contains(&kept),
+        "partial trajectory of {kept} rows"
+    );
     std::fs::remove_dir_all(dir).unwrap();
 }
 
@@ -164,11 +241,20 @@ fn a_controller_that_never_starts_gives_a_clear_error_after_the_wait() {
     fmu_exists();
     let dir = temp_dir("absent");
     let scenario = dir.join("short-wait.toml");
-    let text = std::fs::read_to_string(root().join("scenarios/paper.toml")).unwrap().replace("wait_ms = 10000", "wait_ms = 700");
+    let text = std::fs::read_to_string(root().join("scenarios/paper.toml"))
+        .unwrap()
+        .replace("wait_ms = 10000", "wait_ms = 700");
     std::fs::write(&scenario, text).unwrap();
     let start = Instant::now();
     let o = orchestrator()
-        .args(["run", "--controller", "external", "--no-plots", "--run", "nobody"])
+        .args([
+            "run",
+            "--controller",
+            "external",
+            "--no-plots",
+            "--run",
+            "nobody",
+        ])
         .args(["--listen", &format!("tcp/127.0.0.1:{}", free_port())])
         .arg(&scenario)
         .arg("--out")
@@ -177,8 +263,15 @@ fn a_controller_that_never_starts_gives_a_clear_error_after_the_wait() {
         .unwrap();
     let took = start.elapsed();
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("no controller answered"), "{}", stderr(&o));
-    assert!(took >= Duration::from_millis(700) && took < Duration::from_secs(10), "{took:?}");
+    assert!(
+        stderr(&o).contains("no controller answered"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(
+        took >= Duration::from_millis(700) && took < Duration::from_secs(10),
+        "{took:?}"
+    );
     std::fs::remove_dir_all(dir).unwrap();
 }
 
@@ -188,24 +281,57 @@ fn garbage_gets_an_error_reply_and_the_next_run_works() {
     let port = free_port();
     let _ctrl = controller(port, "fixed");
     let session = client(port);
-    let querier = session.declare_querier("vsj/garbage/controller/step").timeout(Duration::from_secs(3)).wait().unwrap();
+    let querier = session
+        .declare_querier("vsj/garbage/controller/step")
+        .timeout(Duration::from_secs(3))
+        .wait()
+        .unwrap();
     let deadline = Instant::now() + Duration::from_secs(10);
     while !querier.matching_status().wait().unwrap().matching() {
         assert!(Instant::now() < deadline, "controller never came up");
         std::thread::sleep(Duration::from_millis(20));
     }
-    for (payload, encoding) in [(b"\xff\x00garbage".to_vec(), "application/octet-stream"), (b"{\"version\": 1".to_vec(), "application/json")] {
-        let replies = querier.get().payload(payload).encoding(encoding).wait().unwrap();
-        let reply = replies.recv_timeout(Duration::from_secs(3)).unwrap().expect("an error reply");
+    for (payload, encoding) in [
+        (b"\xff\x00garbage".to_vec(), "application/octet-stream"),
+        (b"{\"version\": 1".to_vec(), "application/json"),
+    ] {
+        let replies = querier
+            .get()
+            .payload(payload)
+            .encoding(encoding)
+            .wait()
+            .unwrap();
+        let reply = replies
+            .recv_timeout(Duration::from_secs(3))
+            .unwrap()
+            .expect("an error reply");
         let err = reply.result().expect_err("garbage must get reply_err");
-        let decoded: ErrorReply = codec::decode(&err.payload().to_bytes(), Encoding::from_mime(&err.encoding().to_string())).unwrap();
+        let decoded: ErrorReply = codec::decode(
+            &err.payload().to_bytes(),
+            Encoding::from_mime(&err.encoding().to_string()),
+        )
+        .unwrap();
         assert_eq!(decoded.code, "decode");
         assert_eq!(decoded.seq, 0);
-        assert_eq!(err.encoding().to_string(), encoding, "the error comes back in the request's encoding");
+        assert_eq!(
+            err.encoding().to_string(),
+            encoding,
+            "the error comes back in the request's encoding"
+        );
     }
     let dir = temp_dir("after-garbage");
     let o = orchestrator()
-        .args(["run", "scenarios/paper.toml", "--controller", "external", "--policy", "fixed", "--run", "garbage", "--no-plots"])
+        .args([
+            "run",
+            "scenarios/paper.toml",
+            "--controller",
+            "external",
+            "--policy",
+            "fixed",
+            "--run",
+            "garbage",
+            "--no-plots",
+        ])
         .args(["--connect", &format!("tcp/127.0.0.1:{port}"), "--out"])
         .arg(&dir)
         .output()
@@ -220,16 +346,27 @@ fn scenario_errors_name_the_line() {
     let dir = temp_dir("bad-scenario");
     let bad = dir.join("bad.toml");
     std::fs::write(&bad, "[experiment]\nstart = 0.0\nstop = 5.0\nstep = 0.01\nspeed = 3\n\n[fmu]\npath = \"x.fmu\"\n").unwrap();
-    let o = orchestrator().args(["run", "--controller", "none"]).arg(&bad).output().unwrap();
+    let o = orchestrator()
+        .args(["run", "--controller", "none"])
+        .arg(&bad)
+        .output()
+        .unwrap();
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("line 5") && stderr(&o).contains("speed"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("line 5") && stderr(&o).contains("speed"),
+        "{}",
+        stderr(&o)
+    );
     std::fs::remove_dir_all(dir).unwrap();
 }
 
 #[test]
 fn info_lists_the_variables() {
     fmu_exists();
-    let o = orchestrator().args(["info", "target/fmu/vsj_space_manipulator.fmu"]).output().unwrap();
+    let o = orchestrator()
+        .args(["info", "target/fmu/vsj_space_manipulator.fmu"])
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout);
     assert_eq!(text.lines().count(), 83);
@@ -243,20 +380,30 @@ fn the_controller_exits_cleanly_on_sigterm_and_sigint() {
         let mut ctrl = controller(port, "fixed");
         // wait until it serves
         let session = client(port);
-        let querier = session.declare_querier("vsj/sig/controller/step").wait().unwrap();
+        let querier = session
+            .declare_querier("vsj/sig/controller/step")
+            .wait()
+            .unwrap();
         let deadline = Instant::now() + Duration::from_secs(10);
         while !querier.matching_status().wait().unwrap().matching() {
             assert!(Instant::now() < deadline, "controller never came up");
             std::thread::sleep(Duration::from_millis(20));
         }
         let pid = ctrl.0.id().to_string();
-        assert!(Command::new("kill").args([signal, &pid]).status().unwrap().success());
+        assert!(Command::new("kill")
+            .args([signal, &pid])
+            .status()
+            .unwrap()
+            .success());
         let sent = Instant::now();
         let status = loop {
             if let Some(s) = ctrl.0.try_wait().unwrap() {
                 break s;
             }
-            assert!(sent.elapsed() < Duration::from_secs(3), "controller-svc ignores {signal}");
+            assert!(
+                sent.elapsed() < Duration::from_secs(3),
+                "controller-svc ignores {signal}"
+            );
             std::thread::sleep(Duration::from_millis(10));
         };
         assert!(status.success(), "{signal}: exit status {status:?}");
@@ -269,7 +416,15 @@ fn monitor_prints_a_line_per_stiffness_sample() {
     let port = free_port();
     let _ctrl = controller(port, "fixed");
     let monitor = orchestrator()
-        .args(["monitor", "--run", "watched", "--count", "500", "--connect", &format!("tcp/127.0.0.1:{port}")])
+        .args([
+            "monitor",
+            "--run",
+            "watched",
+            "--count",
+            "500",
+            "--connect",
+            &format!("tcp/127.0.0.1:{port}"),
+        ])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -279,11 +434,24 @@ fn monitor_prints_a_line_per_stiffness_sample() {
     let mut err = std::io::BufReader::new(monitor.0.stderr.take().unwrap());
     let mut line = String::new();
     std::io::BufRead::read_line(&mut err, &mut line).unwrap();
-    assert!(line.contains("listening on vsj/watched/stiffness"), "{line}");
+    assert!(
+        line.contains("listening on vsj/watched/stiffness"),
+        "{line}"
+    );
     std::thread::sleep(Duration::from_millis(300));
     let dir = temp_dir("monitored");
     let o = orchestrator()
-        .args(["run", "scenarios/paper.toml", "--controller", "external", "--policy", "fixed", "--run", "watched", "--no-plots"])
+        .args([
+            "run",
+            "scenarios/paper.toml",
+            "--controller",
+            "external",
+            "--policy",
+            "fixed",
+            "--run",
+            "watched",
+            "--no-plots",
+        ])
         .args(["--connect", &format!("tcp/127.0.0.1:{port}"), "--out"])
         .arg(&dir)
         .output()
@@ -291,13 +459,21 @@ fn monitor_prints_a_line_per_stiffness_sample() {
     assert!(o.status.success(), "{}", stderr(&o));
     let deadline = Instant::now() + Duration::from_secs(10);
     while monitor.0.try_wait().unwrap().is_none() {
-        assert!(Instant::now() < deadline, "the monitor did not see 500 samples");
+        assert!(
+            Instant::now() < deadline,
+            "the monitor did not see 500 samples"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
     let mut out = String::new();
     std::io::Read::read_to_string(monitor.0.stdout.as_mut().unwrap(), &mut out).unwrap();
     let lines: Vec<&str> = out.lines().collect();
     assert_eq!(lines.len(), 500);
-    assert!(lines[0].starts_with("seq     0") && lines[499].starts_with("seq   499"), "{} / {}", lines[0], lines[499]);
+    assert!(
+        lines[0].starts_with("seq     0") && lines[499].starts_with("seq   499"),
+        "{} / {}",
+        lines[0],
+        lines[499]
+    );
     std::fs::remove_dir_all(dir).unwrap();
 }

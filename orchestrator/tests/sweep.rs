@@ -9,17 +9,28 @@ use std::time::{Duration, Instant};
 use zenoh::Wait;
 
 fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
 }
 
 fn controller_binary() -> PathBuf {
     let path = PathBuf::from(env!("CARGO_BIN_EXE_orchestrator")).with_file_name("controller-svc");
-    assert!(path.exists(), "{} missing: cargo build --release -p controller-svc", path.display());
+    assert!(
+        path.exists(),
+        "{} missing: cargo build --release -p controller-svc",
+        path.display()
+    );
     path
 }
 
 fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
 }
 
 /// A process killed (by its PID, through its handle) and reaped when dropped.
@@ -60,10 +71,16 @@ fn orchestrator(args: &[&str], limit: Duration) -> Finished {
         if let Some(status) = child.0.try_wait().unwrap() {
             break status;
         }
-        assert!(Instant::now() < deadline, "orchestrator {args:?} did not finish within {limit:?}");
+        assert!(
+            Instant::now() < deadline,
+            "orchestrator {args:?} did not finish within {limit:?}"
+        );
         std::thread::sleep(Duration::from_millis(20));
     };
-    Finished { ok: status.success(), stderr: reader.join().unwrap() }
+    Finished {
+        ok: status.success(),
+        stderr: reader.join().unwrap(),
+    }
 }
 
 fn temp_dir(name: &str) -> PathBuf {
@@ -80,7 +97,10 @@ fn scenario(dir: &Path, name: &str, fx: f64, extra: &str) -> PathBuf {
     let text = std::fs::read_to_string(root().join("scenarios/paper.toml"))
         .unwrap()
         .replace("stop = 5.0", "stop = 3.5")
-        .replace("\"target/fmu/vsj_space_manipulator.fmu\"", &format!("{:?}", fmu.display().to_string()))
+        .replace(
+            "\"target/fmu/vsj_space_manipulator.fmu\"",
+            &format!("{:?}", fmu.display().to_string()),
+        )
         .replace("\"impact.Fx\" = 30.0", &format!("\"impact.Fx\" = {fx:?}"));
     let path = dir.join(name);
     std::fs::write(&path, text + extra).unwrap();
@@ -93,34 +113,63 @@ fn read_csv(path: &Path) -> Vec<BTreeMap<String, String>> {
     let header: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
     reader
         .records()
-        .map(|r| header.iter().cloned().zip(r.unwrap().iter().map(String::from)).collect())
+        .map(|r| {
+            header
+                .iter()
+                .cloned()
+                .zip(r.unwrap().iter().map(String::from))
+                .collect()
+        })
         .collect()
 }
 
-const METRICS: [&str; 5] =
-    ["peak_base_rate", "base_rate_p2p", "residual_base_osc", "joint_rate_rms", "max_stiffness_rate"];
+const METRICS: [&str; 5] = [
+    "peak_base_rate",
+    "base_rate_p2p",
+    "residual_base_osc",
+    "joint_rate_rms",
+    "max_stiffness_rate",
+];
 
 /// The metrics of `orchestrator run` of `scenario` with `policy`, from its summary.json.
 fn single_run(scenario: &Path, policy: &str, out: &Path) -> BTreeMap<String, f64> {
     let done = orchestrator(
-        &["run", scenario.to_str().unwrap(), "--policy", policy, "--out", out.to_str().unwrap(), "--no-plots"],
+        &[
+            "run",
+            scenario.to_str().unwrap(),
+            "--policy",
+            policy,
+            "--out",
+            out.to_str().unwrap(),
+            "--no-plots",
+        ],
         Duration::from_secs(30),
     );
     assert!(done.ok, "{}", done.stderr);
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    METRICS.iter().map(|m| (m.to_string(), summary["cases"][policy][m].as_f64().unwrap())).collect()
+    METRICS
+        .iter()
+        .map(|m| (m.to_string(), summary["cases"][policy][m].as_f64().unwrap()))
+        .collect()
 }
 
 fn assert_same_metrics(row: &BTreeMap<String, String>, alone: &BTreeMap<String, f64>) {
     for m in METRICS {
         let swept: f64 = row[m].parse().unwrap();
-        assert_eq!(swept.to_bits(), alone[m].to_bits(), "{m}: sweep {swept} vs run {} in {row:?}", alone[m]);
+        assert_eq!(
+            swept.to_bits(),
+            alone[m].to_bits(),
+            "{m}: sweep {swept} vs run {} in {row:?}",
+            alone[m]
+        );
     }
 }
 
 fn is_png(path: &Path) -> bool {
-    std::fs::read(path).map(|b| b.len() > 1000 && b.starts_with(b"\x89PNG")).unwrap_or(false)
+    std::fs::read(path)
+        .map(|b| b.len() > 1000 && b.starts_with(b"\x89PNG"))
+        .unwrap_or(false)
 }
 
 #[test]
@@ -129,25 +178,50 @@ fn a_grid_sweep_on_two_workers_equals_the_runs_done_alone() {
     let base = scenario(&dir, "base.toml", 30.0, "");
     let out = dir.join("out");
     let done = orchestrator(
-        &["sweep", base.to_str().unwrap(), "--param", "impact.Fx=20:40:20", "--workers", "2", "--out", out.to_str().unwrap()],
+        &[
+            "sweep",
+            base.to_str().unwrap(),
+            "--param",
+            "impact.Fx=20:40:20",
+            "--workers",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ],
         Duration::from_secs(60),
     );
     assert!(done.ok, "{}", done.stderr);
     let rows = read_csv(&out.join("sweep.csv"));
-    let expected = [("20", "fixed"), ("20", "soft-grasp"), ("40", "fixed"), ("40", "soft-grasp")];
+    let expected = [
+        ("20", "fixed"),
+        ("20", "soft-grasp"),
+        ("40", "fixed"),
+        ("40", "soft-grasp"),
+    ];
     assert_eq!(rows.len(), expected.len(), "{rows:?}");
     for (i, (row, (fx, policy))) in rows.iter().zip(expected).enumerate() {
         assert_eq!(row["run"], i.to_string());
-        assert_eq!((row["impact.Fx"].as_str(), row["policy"].as_str()), (fx, policy));
+        assert_eq!(
+            (row["impact.Fx"].as_str(), row["policy"].as_str()),
+            (fx, policy)
+        );
         assert_eq!(row["error"], "");
         assert!(row["wall_s"].parse::<f64>().unwrap() > 0.0);
     }
     // Both pool members served runs.
-    assert!(rows.iter().any(|r| r["run_id"].starts_with("w0-")) && rows.iter().any(|r| r["run_id"].starts_with("w1-")), "{rows:?}");
+    assert!(
+        rows.iter().any(|r| r["run_id"].starts_with("w0-"))
+            && rows.iter().any(|r| r["run_id"].starts_with("w1-")),
+        "{rows:?}"
+    );
     for row in &rows {
         let fx: f64 = row["impact.Fx"].parse().unwrap();
         let alone_scenario = scenario(&dir, &format!("fx{fx}.toml"), fx, "");
-        let alone = single_run(&alone_scenario, &row["policy"], &dir.join(format!("alone-{}", row["run"])));
+        let alone = single_run(
+            &alone_scenario,
+            &row["policy"],
+            &dir.join(format!("alone-{}", row["run"])),
+        );
         assert_same_metrics(row, &alone);
     }
     assert!(is_png(&out.join("sweep.png")));
@@ -165,15 +239,24 @@ fn a_grid_sweep_on_two_workers_equals_the_runs_done_alone() {
 fn router(port: u16) -> zenoh::Session {
     let mut config = zenoh::Config::default();
     config.insert_json5("mode", "\"router\"").unwrap();
-    config.insert_json5("listen/endpoints", &format!("[\"tcp/127.0.0.1:{port}\"]")).unwrap();
-    config.insert_json5("scouting/multicast/enabled", "false").unwrap();
+    config
+        .insert_json5("listen/endpoints", &format!("[\"tcp/127.0.0.1:{port}\"]"))
+        .unwrap();
+    config
+        .insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
     zenoh::open(config).wait().unwrap()
 }
 
 fn pool_member(router_port: u16, prefix: &str) -> Proc {
     Proc(
         Command::new(controller_binary())
-            .args(["--connect", &format!("tcp/127.0.0.1:{router_port}"), "--run-prefix", prefix])
+            .args([
+                "--connect",
+                &format!("tcp/127.0.0.1:{router_port}"),
+                "--run-prefix",
+                prefix,
+            ])
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(Stdio::null())
@@ -200,30 +283,59 @@ fn a_sweep_through_a_router_uses_the_remote_pool_and_its_mismatch_reaches_the_co
             .wait()
             .unwrap();
         if let Ok(reply) = replies.recv() {
-            break reply.result().map(|_| ()).map_err(|e| String::from_utf8_lossy(&e.payload().to_bytes()).into_owned());
+            break reply
+                .result()
+                .map(|_| ())
+                .map_err(|e| String::from_utf8_lossy(&e.payload().to_bytes()).into_owned());
         }
-        assert!(Instant::now() < deadline, "the pool did not come up behind the router");
+        assert!(
+            Instant::now() < deadline,
+            "the pool did not come up behind the router"
+        );
         std::thread::sleep(Duration::from_millis(50));
     };
-    assert!(refusal.as_ref().is_err_and(|e| e.contains("bogus")), "{refusal:?}");
+    assert!(
+        refusal.as_ref().is_err_and(|e| e.contains("bogus")),
+        "{refusal:?}"
+    );
 
     let base = scenario(&dir, "base.toml", 30.0, "");
     let out = dir.join("out");
     let done = orchestrator(
         &[
-            "sweep", base.to_str().unwrap(), "--mismatch", "link.m=0.8,1.2", "--param", "impact.Fy=40",
-            "--policy", "soft-grasp", "--workers", "2", "--connect", &endpoint, "--out", out.to_str().unwrap(),
+            "sweep",
+            base.to_str().unwrap(),
+            "--mismatch",
+            "link.m=0.8,1.2",
+            "--param",
+            "impact.Fy=40",
+            "--policy",
+            "soft-grasp",
+            "--workers",
+            "2",
+            "--connect",
+            &endpoint,
+            "--out",
+            out.to_str().unwrap(),
         ],
         Duration::from_secs(60),
     );
     assert!(done.ok, "{}", done.stderr);
     let rows = read_csv(&out.join("sweep.csv"));
     assert_eq!(rows.len(), 2, "{rows:?}");
-    let prefixes: std::collections::BTreeSet<&str> = rows.iter().map(|r| &r["run_id"][..3]).collect();
-    assert_eq!(prefixes, ["pa-", "pb-"].into(), "each pool member serves one worker");
+    let prefixes: std::collections::BTreeSet<&str> =
+        rows.iter().map(|r| &r["run_id"][..3]).collect();
+    assert_eq!(
+        prefixes,
+        ["pa-", "pb-"].into(),
+        "each pool member serves one worker"
+    );
     assert_eq!(rows[0]["mismatch.link.m"], "0.8");
     assert_eq!(rows[1]["mismatch.link.m"], "1.2");
-    assert_ne!(rows[0]["base_rate_p2p"], rows[1]["base_rate_p2p"], "the mismatch changed nothing");
+    assert_ne!(
+        rows[0]["base_rate_p2p"], rows[1]["base_rate_p2p"],
+        "the mismatch changed nothing"
+    );
 
     // The same mismatch written into the scenario's controller model, run alone with a spawned controller.
     let mut model = vsj_dynamics::params::Params::default();
@@ -235,11 +347,13 @@ fn a_sweep_through_a_router_uses_the_remote_pool_and_its_mismatch_reaches_the_co
         + &toml::to_string(&model)
             .unwrap()
             .lines()
-            .map(|line| match (line.strip_prefix("[["), line.strip_prefix('[')) {
-                (Some(rest), _) => format!("[[{AT}.{rest}\n"),
-                (None, Some(rest)) => format!("[{AT}.{rest}\n"),
-                _ => format!("{line}\n"),
-            })
+            .map(
+                |line| match (line.strip_prefix("[["), line.strip_prefix('[')) {
+                    (Some(rest), _) => format!("[[{AT}.{rest}\n"),
+                    (None, Some(rest)) => format!("[{AT}.{rest}\n"),
+                    _ => format!("{line}\n"),
+                },
+            )
             .collect::<String>();
     let lighter = scenario(&dir, "lighter.toml", 30.0, &extra);
     let alone = single_run(&lighter, "soft-grasp", &dir.join("alone"));
@@ -254,9 +368,24 @@ fn a_monte_carlo_sweep_is_reproducible_and_stays_in_its_ranges() {
         let out = dir.join(name);
         let done = orchestrator(
             &[
-                "sweep", base.to_str().unwrap(), "--param", "impact.Fx=20:40:5", "--param", "impact.Fy=35,45",
-                "--mismatch", "base.m=0.8:1.2:0.1", "--samples", "3", "--seed", seed, "--policy", "fixed",
-                "--workers", "2", "--out", out.to_str().unwrap(),
+                "sweep",
+                base.to_str().unwrap(),
+                "--param",
+                "impact.Fx=20:40:5",
+                "--param",
+                "impact.Fy=35,45",
+                "--mismatch",
+                "base.m=0.8:1.2:0.1",
+                "--samples",
+                "3",
+                "--seed",
+                seed,
+                "--policy",
+                "fixed",
+                "--workers",
+                "2",
+                "--out",
+                out.to_str().unwrap(),
             ],
             Duration::from_secs(60),
         );
@@ -276,11 +405,17 @@ fn a_monte_carlo_sweep_is_reproducible_and_stays_in_its_ranges() {
         let fx: f64 = row["impact.Fx"].parse().unwrap();
         let fy: f64 = row["impact.Fy"].parse().unwrap();
         let m: f64 = row["mismatch.base.m"].parse().unwrap();
-        assert!((20.0..=40.0).contains(&fx) && (fy == 35.0 || fy == 45.0) && (0.8..=1.2).contains(&m), "{row:?}");
+        assert!(
+            (20.0..=40.0).contains(&fx) && (fy == 35.0 || fy == 45.0) && (0.8..=1.2).contains(&m),
+            "{row:?}"
+        );
         assert_eq!(row["error"], "");
     }
     let other = sweep("c", "6");
-    assert_ne!(first.iter().map(|r| &r["impact.Fx"]).collect::<Vec<_>>(), other.iter().map(|r| &r["impact.Fx"]).collect::<Vec<_>>());
+    assert_ne!(
+        first.iter().map(|r| &r["impact.Fx"]).collect::<Vec<_>>(),
+        other.iter().map(|r| &r["impact.Fx"]).collect::<Vec<_>>()
+    );
 }
 
 #[test]
@@ -294,19 +429,38 @@ fn bad_axes_are_refused_before_any_run() {
         (vec![], "nothing to sweep"),
     ] {
         let out = dir.join("out");
-        let mut all = vec!["sweep", base.to_str().unwrap(), "--out", out.to_str().unwrap()];
+        let mut all = vec![
+            "sweep",
+            base.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
         all.extend(args);
         let done = orchestrator(&all, Duration::from_secs(20));
-        assert!(!done.ok && done.stderr.contains(needle), "{all:?}: {}", done.stderr);
+        assert!(
+            !done.ok && done.stderr.contains(needle),
+            "{all:?}: {}",
+            done.stderr
+        );
         assert!(!out.join("sweep.csv").exists());
     }
     // ...and a good sweep still runs.
     let out = dir.join("good");
     let done = orchestrator(
-        &["sweep", base.to_str().unwrap(), "--param", "impact.Fx=25", "--policy", "fixed", "--workers", "1", "--out", out.to_str().unwrap()],
+        &[
+            "sweep",
+            base.to_str().unwrap(),
+            "--param",
+            "impact.Fx=25",
+            "--policy",
+            "fixed",
+            "--workers",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ],
         Duration::from_secs(30),
     );
     assert!(done.ok, "{}", done.stderr);
     assert_eq!(read_csv(&out.join("sweep.csv")).len(), 1);
 }
-
