@@ -36,6 +36,12 @@ struct Cli {
     /// soft-grasp or fixed
     #[arg(long, default_value = "soft-grasp")]
     policy: service::PolicyKind,
+    /// largest step request accepted, bytes; larger ones are refused with code `length`
+    #[arg(long, value_name = "BYTES", default_value_t = service::Limits::default().max_payload)]
+    max_payload: usize,
+    /// free a run's state after this many seconds without a request
+    #[arg(long, value_name = "SECONDS", default_value_t = service::Limits::default().idle_timeout.as_secs_f64())]
+    idle_timeout_s: f64,
 }
 
 #[derive(Subcommand)]
@@ -81,7 +87,13 @@ fn serve(cli: &Cli) -> anyhow::Result<()> {
         Some(path) => service::Settings::load(path)?,
         None => service::Settings::default(),
     };
-    let mut svc = service::Service::new(settings, cli.policy)?;
+    let idle_timeout = std::time::Duration::try_from_secs_f64(cli.idle_timeout_s)
+        .with_context(|| format!("--idle-timeout-s {}", cli.idle_timeout_s))?;
+    let limits = service::Limits {
+        max_payload: cli.max_payload,
+        idle_timeout,
+    };
+    let mut svc = service::Service::new(settings, cli.policy)?.with_limits(limits);
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let flag = stop.clone();
     ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed))

@@ -15,7 +15,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 use vsj_dynamics::plant::Outputs;
 use vsj_protocol::codec::{self, Encoding, Finite, WireError};
 use vsj_protocol::{
@@ -258,6 +258,32 @@ struct Run {
     policy: Box<dyn Policy + Send>,
     next_seq: u64,
     encoding: Encoding,
+    /// joint count fixed by the run's `seq == 0` request
+    joints: usize,
+    /// `t` of the last accepted request, s (finite: the codec refuses non-finite numbers)
+    last_t: f64,
+    /// requests of this run refused, kept across `seq == 0` resets
+    refusals: u64,
+    /// when the run's last request arrived, for [`Service::expire_idle`]
+    last_request: Instant,
+}
+
+/// Limits on what the service accepts and keeps (issue 6, input limits).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Limits {
+    /// largest request payload accepted, bytes; larger ones are refused (`length`) undecoded
+    pub max_payload: usize,
+    /// a run with no request for this long is freed
+    pub idle_timeout: Duration,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self {
+            max_payload: 64 * 1024,
+            idle_timeout: Duration::from_secs(60),
+        }
+    }
 }
 
 /// The service: policy factory, per-run state, and counters.
@@ -266,7 +292,8 @@ pub struct Service {
     kind: PolicyKind,
     runs: HashMap<String, Run>,
     pending: PendingSettings,
-    /// requests refused so far
+    limits: Limits,
+    /// requests refused so far, in every run and in none (undecodable or oversized requests)
     pub refusals: u64,
     /// requests answered so far
     pub served: u64,
@@ -281,6 +308,8 @@ pub enum Answer {
         reply: StepReply,
         request: StepRequest,
         encoding: Encoding,
+        /// the run's refusal count, for telemetry
+        refusals: u64,
     },
     /// an error reply, in the request's encoding
     #[allow(missing_docs)]
@@ -322,9 +351,41 @@ impl Service {
             kind,
             runs: HashMap::new(),
             pending: PendingSettings::default(),
+            limits: Limits::default(),
             refusals: 0,
             served: 0,
         })
+    }
+
+    /// The same service with other limits.
+    pub fn with_limits(mut self, limits: Limits) -> Self {
+        self.limits = limits;
+        self
+    }
+
+    /// The limits in force.
+    pub fn limits(&self) -> Limits {
+        self.limits
+    }
+
+    /// How many runs hold state.
+    pub fn active_runs(&self) -> usize {
+        self.runs.len()
+    }
+
+    /// The refusal count of `run`, if it holds state.
+    pub fn run_refusals(&self, run: &str) -> Option<u64> {
+        self.runs.get(run).map(|r| r.refusals)
+    }
+
+    /// Frees every run whose last request is older than the idle timeout at `now`; returns how many.
+    /// A later request of a freed run with `seq > 0` is refused as not started.
+    pub fn expire_idle(&mut self, now: Instant) -> usize {
+        let timeout = self.limits.idle_timeout;
+        let before = self.runs.len();
+        self.runs
+            .retain(|_, run| now.saturating_duration_since(run.last_request) <= timeout);
+        before - self.runs.len()
     }
 
     /// The per-run settings store, for the settings queryable.
@@ -339,20 +400,96 @@ impl Service {
 
     /// Handles one request addressed to the key of `key_run`. Never panics.
     pub fn handle(&mut self, key_run: &str, payload: &[u8], encoding: Encoding) -> Answer {
+        self.handle_at(key_run, payload, encoding, Instant::now())
+    }
+
+    /// [`Service::handle`] with the arrival time given. Every refusal is counted in the total, and
+    /// in the count of the key's run when the request could be decoded and the run holds state.
+    pub fn handle_at(
+        &mut self,
+        key_run: &str,
+        payload: &[u8],
+        encoding: Encoding,
+        now: Instant,
+    ) -> Answer {
         let refuse = |seq: u64, error: WireError| Answer::Refuse {
             error: ErrorReplyOut { seq, error },
             encoding,
         };
-        let request = match codec::decode_request(payload, encoding, None) {
+        // Before any decoding work: an oversized payload cannot be attributed to a run.
+        if payload.len() > self.limits.max_payload {
+            self.refusals += 1;
+            return refuse(
+                0,
+                WireError::new(
+                    ErrorCode::Length,
+                    format!(
+                        "payload of {} bytes exceeds the limit of {} bytes",
+                        payload.len(),
+                        self.limits.max_payload
+                    ),
+                ),
+            );
+        }
+        let request = match codec::decode::<StepRequest>(payload, encoding) {
             Ok(r) => r,
-            Err((seq, error)) => {
+            Err(error) => {
                 self.refusals += 1;
-                return refuse(seq, error);
+                return refuse(0, error);
             }
         };
+        let answer = match codec::validate_request(&request, None) {
+            Ok(()) => self.serve_request(key_run, request, encoding, now),
+            Err(error) => refuse(request.seq, error),
+        };
+        let run = self.runs.get_mut(key_run);
+        match answer {
+            Answer::Refuse { .. } => {
+                self.refusals += 1;
+                if let Some(run) = run {
+                    run.refusals += 1;
+                    run.last_request = now;
+                }
+                answer
+            }
+            Answer::Reply {
+                run: name,
+                reply,
+                request,
+                encoding,
+                ..
+            } => {
+                self.served += 1;
+                let refusals = run.map_or(0, |r| {
+                    r.last_request = now;
+                    r.refusals
+                });
+                Answer::Reply {
+                    run: name,
+                    reply,
+                    request,
+                    encoding,
+                    refusals,
+                }
+            }
+        }
+    }
+
+    /// Serves a decoded, validated request; the caller counts the outcome.
+    fn serve_request(
+        &mut self,
+        key_run: &str,
+        request: StepRequest,
+        encoding: Encoding,
+        now: Instant,
+    ) -> Answer {
+        let refuse = |seq: u64, error: WireError| Answer::Refuse {
+            error: ErrorReplyOut { seq, error },
+            encoding,
+        };
         let seq = request.seq;
+        let joints = request.state.q.len();
         if request.run != key_run {
-            self.refusals += 1;
             return refuse(
                 seq,
                 WireError::new(
@@ -371,27 +508,29 @@ impl Service {
             };
             match built {
                 Ok(policy) => {
+                    let refusals = self.runs.get(key_run).map_or(0, |r| r.refusals);
                     self.runs.insert(
                         key_run.to_string(),
                         Run {
                             policy,
                             next_seq: 0,
                             encoding,
+                            joints,
+                            last_t: request.t,
+                            refusals,
+                            last_request: now,
                         },
                     );
                 }
                 Err(e) => {
-                    self.refusals += 1;
                     return refuse(seq, WireError::new(ErrorCode::Internal, e.to_string()));
                 }
             }
         }
         let Some(run) = self.runs.get_mut(key_run) else {
-            self.refusals += 1;
             return refuse(seq, WireError::new(ErrorCode::Sequence, format!("run {key_run:?} has not started: its first request must have seq 0, got {seq}")));
         };
         if seq != run.next_seq {
-            self.refusals += 1;
             return refuse(
                 seq,
                 WireError::new(
@@ -399,6 +538,30 @@ impl Service {
                     format!(
                         "expected seq {} in run {key_run:?}, got {seq}",
                         run.next_seq
+                    ),
+                ),
+            );
+        }
+        if joints != run.joints {
+            return refuse(
+                seq,
+                WireError::new(
+                    ErrorCode::Length,
+                    format!(
+                        "run {key_run:?} started with {} joints, this request has {joints}",
+                        run.joints
+                    ),
+                ),
+            );
+        }
+        if seq > 0 && request.t <= run.last_t {
+            return refuse(
+                seq,
+                WireError::new(
+                    ErrorCode::Sequence,
+                    format!(
+                        "time must move forward in run {key_run:?}: t = {} after t = {}",
+                        request.t, run.last_t
                     ),
                 ),
             );
@@ -411,12 +574,10 @@ impl Service {
         let command = match outcome {
             Ok(Ok(c)) => c,
             Ok(Err(e)) => {
-                self.refusals += 1;
                 return refuse(seq, WireError::new(policy_code(&e), e.to_string()));
             }
             Err(_) => {
                 self.runs.remove(key_run);
-                self.refusals += 1;
                 return refuse(
                     seq,
                     WireError::new(
@@ -428,7 +589,6 @@ impl Service {
         };
         let reply = reply_of(seq, command);
         if let Some(field) = reply.first_non_finite() {
-            self.refusals += 1;
             return refuse(
                 seq,
                 WireError::new(
@@ -438,13 +598,14 @@ impl Service {
             );
         }
         run.next_seq = seq + 1;
+        run.last_t = request.t;
         run.encoding = encoding;
-        self.served += 1;
         Answer::Reply {
             run: key_run.to_string(),
             reply,
             request,
             encoding,
+            refusals: run.refusals,
         }
     }
 }
@@ -455,6 +616,7 @@ struct Publication {
     reply: StepReply,
     request: StepRequest,
     encoding: Encoding,
+    refusals: u64,
 }
 
 /// Publishes `stiffness`, `optimizer` and `telemetry` on its own thread, in order, so that the
@@ -503,6 +665,7 @@ fn publish(session: &Session, p: Publication) -> Result<()> {
         reply,
         request,
         encoding,
+        refusals,
     } = p;
     let put = |key: String, bytes: Vec<u8>| {
         session
@@ -543,6 +706,7 @@ fn publish(session: &Session, p: Publication) -> Result<()> {
         t: request.t,
         state: request.state,
         command: reply,
+        refusals,
     };
     put(
         keys::telemetry(&run),
@@ -558,6 +722,7 @@ fn answer(publisher: &Publisher, query: &Query, answer: Answer) -> Result<()> {
             reply,
             request,
             encoding,
+            refusals,
         } => {
             let bytes = codec::encode(&reply, encoding).map_err(|e| anyhow!("{e}"))?;
             query
@@ -570,6 +735,7 @@ fn answer(publisher: &Publisher, query: &Query, answer: Answer) -> Result<()> {
                 reply,
                 request,
                 encoding,
+                refusals,
             });
         }
         Answer::Refuse { error, encoding } => {
@@ -584,6 +750,9 @@ fn answer(publisher: &Publisher, query: &Query, answer: Answer) -> Result<()> {
     }
     Ok(())
 }
+
+/// How often the serve loop wakes to check `stop` and free idle runs.
+const SWEEP_PERIOD: Duration = Duration::from_millis(100);
 
 /// Serves until `stop` is set. `run` limits the service to one run id; None serves them all.
 pub fn serve(
@@ -643,8 +812,17 @@ pub fn serve_scope(
         .map_err(|e| anyhow!("declaring {alive_key}: {e}"))?;
     eprintln!("controller-svc: serving {step_key}");
     let publisher = Publisher::start(session);
+    let mut last_sweep = Instant::now();
     while !stop.load(Ordering::Relaxed) {
-        let query = match queryable.recv_timeout(Duration::from_millis(100)) {
+        // Freeing idle runs on every tick, not only when requests come, bounds memory on a quiet bus.
+        if last_sweep.elapsed() >= SWEEP_PERIOD {
+            last_sweep = Instant::now();
+            let freed = service.expire_idle(last_sweep);
+            if freed > 0 {
+                eprintln!("controller-svc: freed {freed} idle run(s)");
+            }
+        }
+        let query = match queryable.recv_timeout(SWEEP_PERIOD) {
             Ok(Some(q)) => q,
             Ok(None) => continue,
             Err(e) => return Err(anyhow!("queryable closed: {e}")),
@@ -659,13 +837,16 @@ pub fn serve_scope(
             .unwrap_or_default();
         let result = match keys::run_of(&key) {
             Some(key_run) => service.handle(key_run, &payload, encoding),
-            None => Answer::Refuse {
-                error: ErrorReplyOut {
-                    seq: 0,
-                    error: WireError::new(ErrorCode::Run, format!("key {key} names no run")),
-                },
-                encoding,
-            },
+            None => {
+                service.refusals += 1;
+                Answer::Refuse {
+                    error: ErrorReplyOut {
+                        seq: 0,
+                        error: WireError::new(ErrorCode::Run, format!("key {key} names no run")),
+                    },
+                    encoding,
+                }
+            }
         };
         if let Err(e) = answer(&publisher, &query, result) {
             eprintln!("controller-svc: could not answer on {key}: {e:#}");
@@ -721,6 +902,230 @@ mod tests {
             Answer::Reply { reply, .. } => reply,
             Answer::Refuse { error, .. } => panic!("refused: {}", error.error),
         }
+    }
+
+    fn request(run: &str, seq: u64, t: f64, joints: usize) -> StepRequest {
+        StepRequest {
+            version: VERSION,
+            run: run.into(),
+            seq,
+            t,
+            dt: 0.01,
+            contact: false,
+            state: PlantState::zeros(joints),
+        }
+    }
+
+    fn send(service: &mut Service, request: &StepRequest, now: Instant) -> Answer {
+        let bytes = codec::encode(request, Encoding::Bincode).unwrap();
+        service.handle_at(&request.run.clone(), &bytes, Encoding::Bincode, now)
+    }
+
+    /// The reply's seq and the run's refusal count, or the refusal's code and message.
+    fn outcome(answer: Answer) -> Result<(u64, u64), (ErrorCode, String)> {
+        match answer {
+            Answer::Reply {
+                reply, refusals, ..
+            } => Ok((reply.seq, refusals)),
+            Answer::Refuse { error, .. } => Err((error.error.code, error.error.message)),
+        }
+    }
+
+    fn service() -> Service {
+        Service::new(Settings::default(), PolicyKind::SoftGrasp).unwrap()
+    }
+
+    #[test]
+    fn oversized_payloads_are_refused_undecoded_and_the_run_goes_on() {
+        let mut service = service();
+        let now = Instant::now();
+        assert_eq!(
+            outcome(send(&mut service, &request("a", 0, 0.0, 2), now)),
+            Ok((0, 0))
+        );
+        // Garbage past the limit: had it been decoded, the code would be `decode`.
+        let huge = vec![0xffu8; 64 * 1024 + 1];
+        for encoding in [Encoding::Bincode, Encoding::Json] {
+            match service.handle_at("a", &huge, encoding, now) {
+                Answer::Refuse { error, .. } => {
+                    assert_eq!(error.seq, 0);
+                    assert_eq!(error.error.code, ErrorCode::Length, "{}", error.error);
+                    assert!(
+                        error.error.message.contains("65537 bytes"),
+                        "{}",
+                        error.error
+                    );
+                }
+                Answer::Reply { .. } => panic!("an oversized payload was accepted"),
+            }
+        }
+        assert_eq!(service.refusals, 2);
+        assert_eq!(
+            service.run_refusals("a"),
+            Some(0),
+            "not attributed to the run"
+        );
+        assert_eq!(
+            outcome(send(&mut service, &request("a", 1, 0.01, 2), now)),
+            Ok((1, 0))
+        );
+
+        // A configured limit applies to well-formed requests too; the limit itself is accepted.
+        let valid = codec::encode(&request("b", 0, 0.0, 2), Encoding::Bincode).unwrap();
+        let mut small = Service::new(Settings::default(), PolicyKind::SoftGrasp)
+            .unwrap()
+            .with_limits(Limits {
+                max_payload: valid.len() - 1,
+                ..Limits::default()
+            });
+        assert!(matches!(
+            outcome(small.handle_at("b", &valid, Encoding::Bincode, now)),
+            Err((ErrorCode::Length, _))
+        ));
+        small.limits.max_payload = valid.len();
+        assert!(outcome(small.handle_at("b", &valid, Encoding::Bincode, now)).is_ok());
+    }
+
+    #[test]
+    fn a_started_run_keeps_its_joint_count() {
+        let mut service = service();
+        let now = Instant::now();
+        assert!(outcome(send(&mut service, &request("a", 0, 0.0, 2), now)).is_ok());
+        for joints in [1, 3] {
+            let (code, message) = outcome(send(&mut service, &request("a", 1, 0.01, joints), now))
+                .expect_err("a changed joint count was accepted");
+            assert_eq!(code, ErrorCode::Length);
+            assert!(message.contains("started with 2 joints"), "{message}");
+        }
+        assert_eq!(service.run_refusals("a"), Some(2));
+        assert_eq!(
+            outcome(send(&mut service, &request("a", 1, 0.01, 2), now)),
+            Ok((1, 2))
+        );
+    }
+
+    #[test]
+    fn time_must_move_forward_within_a_run_and_seq_zero_resets_it() {
+        let mut service = service();
+        let now = Instant::now();
+        assert!(outcome(send(&mut service, &request("a", 0, 0.0, 2), now)).is_ok());
+        assert!(outcome(send(&mut service, &request("a", 1, 0.01, 2), now)).is_ok());
+        for t in [0.01, 0.005, -1.0] {
+            let (code, message) = outcome(send(&mut service, &request("a", 2, t, 2), now))
+                .expect_err("time going back was accepted");
+            assert_eq!(code, ErrorCode::Sequence);
+            assert!(message.contains("time must move forward"), "{message}");
+        }
+        assert_eq!(
+            outcome(send(&mut service, &request("a", 2, 0.02, 2), now)),
+            Ok((2, 3))
+        );
+        // The reset starts time again, and the run's refusal count survives it.
+        assert_eq!(
+            outcome(send(&mut service, &request("a", 0, 0.0, 2), now)),
+            Ok((0, 3))
+        );
+        assert_eq!(
+            outcome(send(&mut service, &request("a", 1, 0.01, 2), now)),
+            Ok((1, 3))
+        );
+    }
+
+    #[test]
+    fn every_refusal_is_counted_in_its_run_and_in_the_total() {
+        let mut service = service();
+        let now = Instant::now();
+        assert!(outcome(send(&mut service, &request("a", 0, 0.0, 2), now)).is_ok());
+        assert!(outcome(send(&mut service, &request("b", 0, 0.0, 2), now)).is_ok());
+        // undecodable: the total only
+        assert!(matches!(
+            outcome(service.handle_at("a", b"\x01\x00", Encoding::Bincode, now)),
+            Err((ErrorCode::Decode, _))
+        ));
+        // wrong seq and wrong run field, addressed to a's key
+        assert!(matches!(
+            outcome(send(&mut service, &request("a", 5, 0.01, 2), now)),
+            Err((ErrorCode::Sequence, _))
+        ));
+        let stray = codec::encode(&request("b", 1, 0.01, 2), Encoding::Bincode).unwrap();
+        assert!(matches!(
+            outcome(service.handle_at("a", &stray, Encoding::Bincode, now)),
+            Err((ErrorCode::Run, _))
+        ));
+        // in b: undecodable JSON (the total only), then a vector of the wrong length (b's too)
+        let bytes = serde_json::to_vec(&serde_json::json!({"not": "a request"})).unwrap();
+        assert!(matches!(
+            outcome(service.handle_at("b", &bytes, Encoding::Json, now)),
+            Err((ErrorCode::Decode, _))
+        ));
+        let mut short = request("b", 1, 0.01, 2);
+        short.state.tau_R.pop();
+        assert!(matches!(
+            outcome(send(&mut service, &short, now)),
+            Err((ErrorCode::Length, _))
+        ));
+        assert_eq!(service.refusals, 5);
+        assert_eq!(service.run_refusals("a"), Some(2));
+        assert_eq!(service.run_refusals("b"), Some(1));
+        assert_eq!(service.served, 2);
+        // Both runs still work, and their replies carry their own counts.
+        assert_eq!(
+            outcome(send(&mut service, &request("a", 1, 0.01, 2), now)),
+            Ok((1, 2))
+        );
+        assert_eq!(
+            outcome(send(&mut service, &request("b", 1, 0.01, 2), now)),
+            Ok((1, 1))
+        );
+    }
+
+    #[test]
+    fn idle_runs_are_freed_and_must_start_again() {
+        let mut service = service().with_limits(Limits {
+            idle_timeout: Duration::from_secs(60),
+            ..Limits::default()
+        });
+        let t0 = Instant::now();
+        assert!(outcome(send(&mut service, &request("idle", 0, 0.0, 2), t0)).is_ok());
+        assert!(outcome(send(&mut service, &request("busy", 0, 0.0, 2), t0)).is_ok());
+        // a refused request is activity too
+        let later = t0 + Duration::from_secs(50);
+        assert!(outcome(send(&mut service, &request("busy", 7, 0.01, 2), later)).is_err());
+        assert_eq!(
+            service.expire_idle(t0 + Duration::from_secs(60)),
+            0,
+            "not past the timeout"
+        );
+        assert_eq!(service.expire_idle(t0 + Duration::from_secs(61)), 1);
+        assert_eq!(service.active_runs(), 1);
+        assert_eq!(service.run_refusals("idle"), None);
+        let (code, message) = outcome(send(
+            &mut service,
+            &request("idle", 1, 0.01, 2),
+            t0 + Duration::from_secs(61),
+        ))
+        .expect_err("a freed run was continued");
+        assert_eq!(code, ErrorCode::Sequence);
+        assert!(message.contains("has not started"), "{message}");
+        assert_eq!(
+            outcome(send(
+                &mut service,
+                &request("busy", 1, 0.01, 2),
+                t0 + Duration::from_secs(61)
+            )),
+            Ok((1, 1))
+        );
+        assert_eq!(
+            outcome(send(
+                &mut service,
+                &request("idle", 0, 0.0, 2),
+                t0 + Duration::from_secs(61)
+            )),
+            Ok((0, 0)),
+            "a freed run starts afresh, its count with it"
+        );
+        assert_eq!(service.expire_idle(t0 + Duration::from_secs(200)), 2);
+        assert_eq!(service.active_runs(), 0);
     }
 
     #[test]

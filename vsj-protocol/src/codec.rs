@@ -248,28 +248,28 @@ pub fn decode_request(
     joints: Option<usize>,
 ) -> Result<StepRequest, (u64, WireError)> {
     let request: StepRequest = decode(payload, encoding).map_err(|e| (0, e))?;
-    let seq = request.seq;
-    check_version(request.version).map_err(|e| (seq, e))?;
+    validate_request(&request, joints).map_err(|e| (request.seq, e))?;
+    Ok(request)
+}
+
+/// The checks of [`decode_request`] after decoding: version, one entry per joint in every vector
+/// (`joints`, or `state.q`'s length when None), and `dt > 0`.
+pub fn validate_request(request: &StepRequest, joints: Option<usize>) -> Result<(), WireError> {
+    check_version(request.version)?;
     let n = joints.unwrap_or(request.state.q.len());
     if n == 0 {
-        return Err((
-            seq,
-            WireError::new(ErrorCode::Length, "the state has no joints"),
-        ));
+        return Err(WireError::new(ErrorCode::Length, "the state has no joints"));
     }
     for (name, v) in request.state.vectors() {
-        check_len(name, v.len(), n).map_err(|e| (seq, e))?;
+        check_len(name, v.len(), n)?;
     }
     if !(request.dt > 0.0) {
-        return Err((
-            seq,
-            WireError::new(
-                ErrorCode::Decode,
-                format!("dt must be > 0, got {}", request.dt),
-            ),
+        return Err(WireError::new(
+            ErrorCode::Decode,
+            format!("dt must be > 0, got {}", request.dt),
         ));
     }
-    Ok(request)
+    Ok(())
 }
 
 /// A reply as JSON may carry it: `k_desired`, `theta_r_desired` and `stats` may be omitted.

@@ -97,6 +97,10 @@ pub struct Telemetry {
     pub t: f64,
     pub state: PlantState,
     pub command: StepReply,
+    /// requests of this run refused so far (kept across `seq == 0` resets, until the run's state is
+    /// freed); appended last so that readers of the earlier fields are unaffected
+    #[serde(default)]
+    pub refusals: u64,
 }
 
 /// Published on `vsj/{run}/optimizer` every solve.

@@ -109,6 +109,49 @@ fn json_replies_may_omit_the_optional_fields_and_ignore_unknown_ones() {
 }
 
 #[test]
+fn telemetry_ends_with_the_run_refusal_count() {
+    let state = request(2).state;
+    let command = StepReply {
+        version: VERSION,
+        seq: 3,
+        tau_d: vec![0.5; 2],
+        brake: vec![false; 2],
+        tau_r: vec![0.0; 2],
+        k_cmd: vec![3000.0; 2],
+        k_desired: vec![3000.0; 2],
+        theta_r_desired: vec![0.0; 2],
+        stats: None,
+    };
+    let telemetry = Telemetry {
+        version: VERSION,
+        run: "default".into(),
+        seq: 3,
+        t: 0.03,
+        state: state.clone(),
+        command: command.clone(),
+        refusals: 0x0102_0304_0506_0708,
+    };
+    let bytes = encode(&telemetry, Encoding::Bincode).unwrap();
+    let mut head = VERSION.to_le_bytes().to_vec();
+    head.extend(7u64.to_le_bytes());
+    head.extend(b"default");
+    head.extend(3u64.to_le_bytes());
+    head.extend(0.03f64.to_le_bytes());
+    head.extend(encode(&state, Encoding::Bincode).unwrap());
+    head.extend(encode(&command, Encoding::Bincode).unwrap());
+    assert_eq!(
+        bytes[..head.len()],
+        head[..],
+        "the earlier fields are unchanged"
+    );
+    assert_eq!(bytes[head.len()..], 0x0102_0304_0506_0708u64.to_le_bytes());
+    for encoding in [Encoding::Bincode, Encoding::Json] {
+        let bytes = encode(&telemetry, encoding).unwrap();
+        assert_eq!(decode::<Telemetry>(&bytes, encoding).unwrap(), telemetry);
+    }
+}
+
+#[test]
 fn encodings_follow_the_zenoh_mime_type() {
     assert_eq!(Encoding::from_mime("application/json"), Encoding::Json);
     assert_eq!(
