@@ -1,53 +1,20 @@
 //! The orchestrator over real Zenoh on loopback, as a user runs it: the built binaries, ports
 //! picked free, every process started here stopped here by its PID.
 
+mod common;
+
+use common::{controller_binary, free_port, root, Proc};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 use vsj_protocol::codec::{self, Encoding};
 use vsj_protocol::{ErrorReply, StiffnessSample};
 use zenoh::Wait;
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
-
 fn orchestrator() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_orchestrator"));
     c.current_dir(root());
     c
-}
-
-fn controller_binary() -> PathBuf {
-    let exe = PathBuf::from(env!("CARGO_BIN_EXE_orchestrator"));
-    let path = exe.with_file_name("controller-svc");
-    assert!(
-        path.exists(),
-        "{} missing: cargo build --release -p controller-svc",
-        path.display()
-    );
-    path
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
-/// A process killed and reaped when dropped.
-struct Proc(Child);
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
 }
 
 fn controller(port: u16, policy: &str) -> Proc {

@@ -1,47 +1,15 @@
 //! `orchestrator sweep` as a user runs it: the built binaries over real Zenoh on loopback, free
 //! ports, every process started here stopped here by its PID, every wait bounded.
 
+mod common;
+
+use common::{controller_binary, free_port, root, Proc};
 use std::collections::BTreeMap;
 use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
-
-fn controller_binary() -> PathBuf {
-    let path = PathBuf::from(env!("CARGO_BIN_EXE_orchestrator")).with_file_name("controller-svc");
-    assert!(
-        path.exists(),
-        "{} missing: cargo build --release -p controller-svc",
-        path.display()
-    );
-    path
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
-/// A process killed (by its PID, through its handle) and reaped when dropped.
-struct Proc(Child);
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
 
 struct Finished {
     ok: bool,

@@ -1,0 +1,44 @@
+//! Helpers shared by the orchestrator's integration tests: paths of the built binaries, free
+//! loopback ports, and child processes that are stopped by their PID when dropped.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::Child;
+
+/// The workspace root (scenario paths are relative to it).
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+/// controller-svc, built next to the orchestrator binary.
+pub fn controller_binary() -> PathBuf {
+    let path = PathBuf::from(env!("CARGO_BIN_EXE_orchestrator")).with_file_name("controller-svc");
+    assert!(
+        path.exists(),
+        "{} missing: cargo build --release -p controller-svc",
+        path.display()
+    );
+    path
+}
+
+/// A loopback port that was free a moment ago.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// A process killed (by its PID, through its handle) and reaped when dropped.
+pub struct Proc(pub Child);
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
