@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{controller_binary, free_port, root, Proc};
+use common::{controller_binary, free_port, root, wait_exit, wait_served, Proc};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -172,16 +172,11 @@ fn a_controller_killed_mid_run_ends_the_run_quickly_and_keeps_the_trajectory() {
     }
     ctrl.0.kill().unwrap();
     let killed_at = Instant::now();
-    let status = loop {
-        if let Some(status) = run.0.try_wait().unwrap() {
-            break status;
-        }
-        assert!(
-            killed_at.elapsed() < Duration::from_secs(5),
-            "the orchestrator hangs after the controller died"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    };
+    let status = wait_exit(
+        &mut run,
+        Duration::from_secs(5),
+        "the orchestrator hangs after the controller died",
+    );
     let waited = killed_at.elapsed();
     let mut err = String::new();
     std::io::Read::read_to_string(run.0.stderr.as_mut().unwrap(), &mut err).unwrap();
@@ -253,11 +248,7 @@ fn garbage_gets_an_error_reply_and_the_next_run_works() {
         .timeout(Duration::from_secs(3))
         .wait()
         .unwrap();
-    let deadline = Instant::now() + Duration::from_secs(10);
-    while !querier.matching_status().wait().unwrap().matching() {
-        assert!(Instant::now() < deadline, "controller never came up");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_served(&querier);
     for (payload, encoding) in [
         (b"\xff\x00garbage".to_vec(), "application/octet-stream"),
         (b"{\"version\": 1".to_vec(), "application/json"),
@@ -351,28 +342,18 @@ fn the_controller_exits_cleanly_on_sigterm_and_sigint() {
             .declare_querier("vsj/sig/controller/step")
             .wait()
             .unwrap();
-        let deadline = Instant::now() + Duration::from_secs(10);
-        while !querier.matching_status().wait().unwrap().matching() {
-            assert!(Instant::now() < deadline, "controller never came up");
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        wait_served(&querier);
         let pid = ctrl.0.id().to_string();
         assert!(Command::new("kill")
             .args([signal, &pid])
             .status()
             .unwrap()
             .success());
-        let sent = Instant::now();
-        let status = loop {
-            if let Some(s) = ctrl.0.try_wait().unwrap() {
-                break s;
-            }
-            assert!(
-                sent.elapsed() < Duration::from_secs(3),
-                "controller-svc ignores {signal}"
-            );
-            std::thread::sleep(Duration::from_millis(10));
-        };
+        let status = wait_exit(
+            &mut ctrl,
+            Duration::from_secs(3),
+            &format!("controller-svc ignores {signal}"),
+        );
         assert!(status.success(), "{signal}: exit status {status:?}");
     }
 }

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{controller_binary, free_port, root, Proc};
+use common::{controller_binary, free_port, root, wait_exit, Proc};
 use std::collections::BTreeMap;
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -34,17 +34,11 @@ fn orchestrator(args: &[&str], limit: Duration) -> Finished {
         let _ = stderr.read_to_string(&mut text);
         text
     });
-    let deadline = Instant::now() + limit;
-    let status = loop {
-        if let Some(status) = child.0.try_wait().unwrap() {
-            break status;
-        }
-        assert!(
-            Instant::now() < deadline,
-            "orchestrator {args:?} did not finish within {limit:?}"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    };
+    let status = wait_exit(
+        &mut child,
+        limit,
+        &format!("orchestrator {args:?} did not finish"),
+    );
     Finished {
         ok: status.success(),
         stderr: reader.join().unwrap(),

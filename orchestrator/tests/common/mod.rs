@@ -42,3 +42,35 @@ impl Drop for Proc {
         let _ = self.0.wait();
     }
 }
+
+/// Waits up to `limit` for the process to exit; panics with `what` if it does not.
+pub fn wait_exit(
+    proc: &mut Proc,
+    limit: std::time::Duration,
+    what: &str,
+) -> std::process::ExitStatus {
+    let deadline = std::time::Instant::now() + limit;
+    loop {
+        if let Some(status) = proc.0.try_wait().unwrap() {
+            return status;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "{what} (after {limit:?})"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}
+
+/// Waits up to 10 s until a queryable serves `querier`'s key.
+pub fn wait_served(querier: &zenoh::query::Querier<'_>) {
+    use zenoh::Wait;
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+    while !querier.matching_status().wait().unwrap().matching() {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "controller never came up"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
