@@ -11,7 +11,8 @@
 //! - [`simulation`]: a policy in lockstep with the in-process physics crate, and a one-motor ABSMC rig, the
 //!   reference loops of the tests, examples and benchmarks;
 //! - [`bench_cli`]: the `optimize-bench` tool behind the binary;
-//! - [`service`]: the Zenoh service (SPEC.md §3) around the policies.
+//! - [`service`]: the Zenoh service (SPEC.md §3) around the policies;
+//! - [`zenoh_files`]: a check that the files a Zenoh config names (certificates, keys, passwords) can be read.
 //!
 //! The algorithm modules do no transport, files or logging, and read no clock except the optimiser's solve
 //! timing; only [`service`] talks Zenoh.
@@ -25,3 +26,4 @@ pub mod policy;
 pub mod rollout;
 pub mod service;
 pub mod simulation;
+pub mod zenoh_files;

@@ -33,8 +33,10 @@ pub fn zenoh_config(
     file: Option<&Path>,
 ) -> Result<zenoh::Config> {
     if let Some(file) = file {
-        return zenoh::Config::from_file(file)
-            .map_err(|e| anyhow!("reading Zenoh config {}: {e}", file.display()));
+        let config = zenoh::Config::from_file(file)
+            .map_err(|e| anyhow!("reading Zenoh config {}: {e}", file.display()))?;
+        crate::zenoh_files::check_files(&config, file)?;
+        return Ok(config);
     }
     let mut config = zenoh::Config::default();
     let mut set = |key: &str, value: String| {
