@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs what the build and the tests need on a fresh Debian machine with Rust:
-# libclang (bindgen, for fmi-sys), a TrueType font for the plots, and a Python venv with fmpy,
-# fmu-manipulation-toolbox, eclipse-zenoh and pytest.
+# libclang (bindgen, for fmi-sys), a TrueType font for the plots, openssl (test certificates), and a
+# Python venv with fmpy, fmu-manipulation-toolbox, eclipse-zenoh and pytest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -17,6 +17,13 @@ if [ ! -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ]; then
     if [ "$(id -u)" -eq 0 ]; then SUDO=""; else SUDO="sudo"; fi
     $SUDO apt-get update -qq
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq fonts-dejavu-core >/dev/null
+fi
+
+if ! command -v openssl >/dev/null; then
+    echo "setup: installing openssl (scripts/gen-certs.sh, the security tests)"
+    if [ "$(id -u)" -eq 0 ]; then SUDO=""; else SUDO="sudo"; fi
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq openssl >/dev/null
 fi
 
 if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import fmpy, fmpy.validation, pytest, scipy, fmu_manipulation_toolbox, zenoh" 2>/dev/null; then
