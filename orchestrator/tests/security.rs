@@ -526,7 +526,7 @@ fn forged_samples_and_a_hijacking_queryable_reach_no_one() {
     let sent = publishing.join().unwrap();
     assert!(sent > 100, "the forger published {sent} samples");
     std::thread::sleep(Duration::from_millis(300));
-    let (mut real, mut forged, mut forged_through_hole) = (0, 0, 0);
+    let (mut real, mut forged, mut forged_through_hole) = (std::collections::BTreeSet::new(), 0, 0);
     while let Ok(Some(sample)) = samples.try_recv() {
         let key = sample.key_expr().as_str().to_string();
         let payload = sample.payload().to_bytes();
@@ -539,7 +539,7 @@ fn forged_samples_and_a_hijacking_queryable_reach_no_one() {
             (Some("secure"), false) if key == keys::stiffness("secure") => {
                 let s: StiffnessSample = codec::decode(&payload, Encoding::Bincode).unwrap();
                 assert!(s.run == "secure" && (0.0..5.0).contains(&s.t), "{s:?}");
-                real += 1;
+                real.insert(s.seq);
             }
             _ => {}
         }
@@ -552,10 +552,11 @@ fn forged_samples_and_a_hijacking_queryable_reach_no_one() {
         forged_through_hole > 0,
         "nothing came through the hole: the test proves nothing"
     );
-    // 500 steps and one more after the reset by the last query
-    assert!(
-        real >= 500,
-        "the subscriber saw {real} of the controller's stiffness samples"
+    // every step of the run (the query that reset the run last added a seq 0)
+    assert_eq!(
+        real,
+        (0..500).collect(),
+        "the subscriber's stiffness samples from the controller"
     );
     secure.stop();
 }
@@ -691,32 +692,59 @@ fn a_missing_certificate_file_is_named_at_start() {
     let dir = certs().join("missing");
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    let missing = dir.join("no-such-controller.pem");
-    let config = dir.join("controller.json5");
+    let stderr = |o: &std::process::Output| String::from_utf8_lossy(&o.stderr).into_owned();
+
+    // The listener's certificate, in controller-svc.
+    let missing = dir.join("no-such-controller.pem").display().to_string();
     let text = std::fs::read_to_string(certs().join("zenoh-secure-controller.json5")).unwrap();
     let cert = certs().join("controller.pem").display().to_string();
     assert!(text.contains(&cert));
-    std::fs::write(&config, text.replace(&cert, &missing.display().to_string())).unwrap();
-    let child = Command::new(controller_binary())
+    let config = dir.join("controller.json5");
+    std::fs::write(&config, text.replace(&cert, &missing)).unwrap();
+    let o = Command::new(controller_binary())
         .arg("--zenoh-config")
         .arg(&config)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
+        .output()
         .unwrap();
-    let mut controller = Proc(child);
-    let status = wait_exit(
-        &mut controller,
-        Duration::from_secs(5),
-        "controller-svc started anyway",
-    );
-    assert!(!status.success());
-    let mut err = String::new();
-    std::io::Read::read_to_string(controller.0.stderr.as_mut().unwrap(), &mut err).unwrap();
+    let err = stderr(&o);
+    assert!(!o.status.success());
     assert!(
-        err.contains("transport/link/tls/listen_certificate")
-            && err.contains(&missing.display().to_string()),
+        err.contains("transport/link/tls/listen_certificate") && err.contains(&missing),
         "{err}"
+    );
+
+    // A client's certificate, in the orchestrator: without the check, Zenoh reports only
+    // "Unable to connect ... Timeout!" after connect/timeout_ms.
+    let missing = dir.join("no-such-orchestrator.pem").display().to_string();
+    let text = std::fs::read_to_string(certs().join("zenoh-secure-orchestrator.json5")).unwrap();
+    let cert = certs().join("orchestrator.pem").display().to_string();
+    assert!(text.contains(&cert));
+    let config = dir.join("orchestrator.json5");
+    std::fs::write(&config, text.replace(&cert, &missing)).unwrap();
+    let started = Instant::now();
+    let o = Command::new(env!("CARGO_BIN_EXE_orchestrator"))
+        .current_dir(root())
+        .args([
+            "run",
+            "scenarios/paper.toml",
+            "--controller",
+            "external",
+            "--no-plots",
+            "--out",
+        ])
+        .arg(dir.join("out"))
+        .arg("--zenoh-config")
+        .arg(&config)
+        .output()
+        .unwrap();
+    let err = stderr(&o);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("transport/link/tls/connect_certificate") && err.contains(&missing),
+        "{err}"
+    );
+    assert!(
+        started.elapsed() < Duration::from_secs(2),
+        "the check waited for a connection"
     );
 }
