@@ -7,6 +7,8 @@
 #   orchestrator.pem, monitor.pem (+ -key.pem)   client certificates, CN = the identity
 #   other-ca.pem, other-orchestrator.pem (+ keys)  an unrelated CA and a client certificate it signed
 #                                        (CN=orchestrator), for the test that such a certificate is refused
+#   rogue-server.pem (+ key), only with VSJ_TEST_CERTS=1: a server certificate from the CA whose CN
+#                                        is not "controller", for the test of the clients' own ACL
 #   usrpwd.txt                           the controller's user:password dictionary, random passwords
 #   zenoh-secure-{controller,orchestrator,monitor}.json5
 #                                        config/zenoh-secure-*.json5 with @CERTS@ replaced by DIR's
@@ -59,6 +61,11 @@ leaf orchestrator orchestrator ca "$client_ext"
 leaf monitor monitor ca "$client_ext"
 ca other-ca "unrelated CA"
 leaf other-orchestrator orchestrator other-ca "$client_ext"
+if [ "${VSJ_TEST_CERTS:-0}" = 1 ]; then
+    # For the tests only: a server certificate that passes TLS for 127.0.0.1 but is not the
+    # controller's (CN=rogue-server), as a publicly issued certificate for the host would.
+    leaf rogue-server rogue-server ca "$server_ext"
+fi
 
 # One random password per connecting identity; the controller (the listener) needs none.
 touch "$dir/usrpwd.txt"

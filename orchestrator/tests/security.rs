@@ -32,6 +32,7 @@ fn certs() -> &'static Path {
         let _ = std::fs::remove_dir_all(&dir);
         let o = Command::new(root().join("scripts/gen-certs.sh"))
             .arg(&dir)
+            .env("VSJ_TEST_CERTS", "1")
             .output()
             .expect("running scripts/gen-certs.sh (needs bash and openssl)");
         assert!(
@@ -134,6 +135,13 @@ impl Secure {
         );
         self.log()
     }
+}
+
+/// An attacker writes its own config: it keeps a client's credentials but drops the client-side
+/// ACL, so that only the controller's ACL stands between it and the others.
+fn attacker(mut changes: Vec<(&'static str, String)>) -> Vec<(&'static str, String)> {
+    changes.push(("access_control/enabled", "false".into()));
+    changes
 }
 
 fn json(value: impl serde::Serialize) -> String {
@@ -296,18 +304,18 @@ fn an_unauthorised_query_gets_no_command_while_the_orchestrators_does() {
             .unwrap()
     };
     let orchestrator = open(secure.client("orchestrator", &[]));
-    let monitor = open(secure.client("monitor", &[]));
+    let monitor = open(secure.client("monitor", &attacker(vec![])));
     // A monitor's certificate with the orchestrator's user and password: both authentications
     // pass, but the ACL subjects ask for the pair (CN and user), so this matches none.
     let mixed = open(secure.client(
         "monitor",
-        &[
+        &attacker(vec![
             ("transport/auth/usrpwd/user", json("orchestrator")),
             (
                 "transport/auth/usrpwd/password",
                 json(password("orchestrator")),
             ),
-        ],
+        ]),
     ));
     for (session, who) in [
         (&orchestrator, "orchestrator"),
@@ -399,7 +407,7 @@ fn forged_samples_and_a_hijacking_queryable_reach_no_one() {
         .unwrap();
 
     // The forger holds a monitor's certificate and password: it may subscribe, nothing more.
-    let forger = open(secure.client("monitor", &[]));
+    let forger = open(secure.client("monitor", &attacker(vec![])));
     let forged_command = StepReply {
         version: VERSION,
         seq: 4242,
@@ -683,6 +691,37 @@ fn a_client_without_a_certificate_cannot_connect() {
         secure.client("orchestrator", &[]),
         "no-cert",
         "with its certificate",
+    );
+    secure.stop();
+}
+
+#[test]
+fn a_client_takes_nothing_from_a_listener_that_is_not_the_controller() {
+    // The rogue listener's certificate is valid for 127.0.0.1 but has CN=rogue-server, like a
+    // publicly issued certificate for the controller's host, which Zenoh's TLS client would accept.
+    let rogue = Secure::start("rogue", |t| {
+        let cert = certs().join("controller").display().to_string();
+        let rogue = certs().join("rogue-server").display().to_string();
+        assert!(t.contains(&cert));
+        t.replace(&cert, &rogue)
+    });
+    let session = open(rogue.client("orchestrator", &[]));
+    assert_eq!(
+        connected_to(&session),
+        1,
+        "TLS and the password let it connect"
+    );
+    assert!(!sees_controller(&session, "rogue", SILENCE));
+    assert_eq!(ask(&session, "rogue"), (vec![], 0));
+    drop(session);
+    let log = rogue.stop();
+    assert!(log.contains("0 requests served"), "{log}");
+    // The twin: the same client config, against the controller.
+    let secure = Secure::start("not-rogue", |t| t);
+    assert_accepted(
+        secure.client("orchestrator", &[]),
+        "not-rogue",
+        "the controller",
     );
     secure.stop();
 }
