@@ -290,7 +290,7 @@ fn an_orchestrator_with_its_certificate_and_password_completes_a_run() {
         .iter()
         .all(|r| r[k_cmd].parse::<f64>() == Ok(3000.0)));
     let log = secure.stop();
-    assert!(log.contains("500 requests served, 0 refused"), "{log}");
+    assert!(log.contains("(500 requests served, 0 refused)"), "{log}");
 }
 
 #[test]
@@ -371,7 +371,7 @@ fn an_unauthorised_query_gets_no_command_while_the_orchestrators_does() {
         "runs that published"
     );
     let log = secure.stop();
-    assert!(log.contains("1 requests served, 0 refused"), "{log}");
+    assert!(log.contains("(1 requests served, 0 refused)"), "{log}");
 }
 
 #[test]
@@ -642,7 +642,7 @@ fn a_wrong_password_or_user_cannot_connect() {
         "the right password",
     );
     let log = secure.stop();
-    assert!(log.contains("1 requests served"), "{log}");
+    assert!(log.contains("(1 requests served"), "{log}");
 }
 
 #[test]
@@ -715,7 +715,7 @@ fn a_client_takes_nothing_from_a_listener_that_is_not_the_controller() {
     assert_eq!(ask(&session, "rogue"), (vec![], 0));
     drop(session);
     let log = rogue.stop();
-    assert!(log.contains("0 requests served"), "{log}");
+    assert!(log.contains("(0 requests served"), "{log}");
     // The twin: the same client config, against the controller.
     let secure = Secure::start("not-rogue", |t| t);
     assert_accepted(
