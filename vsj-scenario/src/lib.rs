@@ -2,6 +2,7 @@
 
 use serde::Deserialize;
 use std::collections::BTreeMap;
+use std::num::NonZeroU64;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
@@ -67,9 +68,71 @@ pub struct ControllerSection {
     /// "bincode" or "json"
     #[serde(default = "default_encoding")]
     pub encoding: String,
+    /// what a controller failure does to the run
+    #[serde(default)]
+    pub on_failure: OnFailure,
+    /// with `resume`: steps between FMU checkpoints
+    #[serde(default = "default_checkpoint_every")]
+    pub checkpoint_every: NonZeroU64,
+    /// with `resume`: how long to wait for a controller to return after a failure, ms
+    #[serde(default = "default_resume_wait")]
+    pub resume_wait_ms: u64,
+    /// with `resume`: resumes allowed in one run; the next failure aborts it
+    #[serde(default = "default_max_resumes")]
+    pub max_resumes: u32,
     /// settings handed to the controller (optimiser, policy), as a TOML table
     #[serde(default)]
     pub settings: toml::Table,
+}
+
+/// What the orchestrator does when the controller fails: it goes away, times out, refuses a
+/// request, or sends a reply that is invalid or answers another seq.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum OnFailure {
+    /// stop with a clear error, keeping the trajectory so far
+    #[default]
+    Abort,
+    /// wait for a controller, roll the FMU back to its last checkpoint, rebuild the controller's
+    /// run by replaying the recorded requests, and continue
+    Resume,
+}
+
+impl std::str::FromStr for OnFailure {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "abort" => Ok(Self::Abort),
+            "resume" => Ok(Self::Resume),
+            other => Err(format!(
+                "unknown failure policy {other:?}: use \"abort\" or \"resume\""
+            )),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for OnFailure {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct Name;
+        impl serde::de::Visitor<'_> for Name {
+            type Value = OnFailure;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("on_failure = \"abort\" or \"resume\"")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<OnFailure, E> {
+                v.parse().map_err(E::custom)
+            }
+        }
+        deserializer.deserialize_str(Name)
+    }
+}
+
+impl std::fmt::Display for OnFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Abort => "abort",
+            Self::Resume => "resume",
+        })
+    }
 }
 
 fn default_policy() -> String {
@@ -84,6 +147,15 @@ fn default_wait() -> u64 {
 fn default_encoding() -> String {
     "bincode".into()
 }
+fn default_checkpoint_every() -> NonZeroU64 {
+    NonZeroU64::new(50).expect("50 is not zero")
+}
+fn default_resume_wait() -> u64 {
+    10_000
+}
+fn default_max_resumes() -> u32 {
+    3
+}
 
 impl Default for ControllerSection {
     fn default() -> Self {
@@ -92,6 +164,10 @@ impl Default for ControllerSection {
             timeout_ms: default_timeout(),
             wait_ms: default_wait(),
             encoding: default_encoding(),
+            on_failure: OnFailure::default(),
+            checkpoint_every: default_checkpoint_every(),
+            resume_wait_ms: default_resume_wait(),
+            max_resumes: default_max_resumes(),
             settings: toml::Table::new(),
         }
     }
@@ -205,8 +281,11 @@ impl Scenario {
                 .map(|span| {
                     let before = &text[..span.start.min(text.len())];
                     let line = before.matches('\n').count() + 1;
-                    let column = before.len() - before.rfind('\n').map_or(0, |p| p + 1) + 1;
-                    format!("line {line}, column {column}: ")
+                    let line_start = before.rfind('\n').map_or(0, |p| p + 1);
+                    let column = before.len() - line_start + 1;
+                    // The line's text names the key even when the message names only the value.
+                    let source = text[line_start..].lines().next().unwrap_or("").trim();
+                    format!("line {line}, column {column} (`{source}`): ")
                 })
                 .unwrap_or_default();
             ScenarioError::Parse {
@@ -340,6 +419,55 @@ policy = "soft-grasp"
             .unwrap_err()
             .to_string();
         assert!(err.contains("line 17") && err.contains("turbo"), "{err}");
+    }
+
+    #[test]
+    fn the_failure_policy_defaults_to_abort_and_parses() {
+        let s = Scenario::parse(GOOD, Path::new("x.toml")).unwrap();
+        assert_eq!(s.controller.on_failure, OnFailure::Abort);
+        assert_eq!(s.controller.checkpoint_every.get(), 50);
+        let text = GOOD.replace(
+            "policy = \"soft-grasp\"",
+            "policy = \"soft-grasp\"\non_failure = \"resume\"\ncheckpoint_every = 7\nresume_wait_ms = 1500\nmax_resumes = 0",
+        );
+        let c = Scenario::parse(&text, Path::new("x.toml"))
+            .unwrap()
+            .controller;
+        assert_eq!(c.on_failure, OnFailure::Resume);
+        assert_eq!(
+            (c.checkpoint_every.get(), c.resume_wait_ms, c.max_resumes),
+            (7, 1500, 0)
+        );
+        assert_eq!("resume".parse::<OnFailure>(), Ok(OnFailure::Resume));
+        assert!("retry".parse::<OnFailure>().unwrap_err().contains("retry"));
+    }
+
+    #[test]
+    fn bad_failure_policy_values_are_reported_with_their_line() {
+        for (line, needle) in [
+            ("on_failure = \"retry\"", "retry"),
+            ("on_failure = true", "on_failure"),
+            (
+                "checkpoint_every = 0",
+                "`checkpoint_every = 0`): invalid value: integer `0`, expected a nonzero",
+            ),
+            ("checkpoint_every = -5", "checkpoint_every"),
+            ("resume_wait_ms = 1.5", "resume_wait_ms"),
+            ("max_resumes = -1", "max_resumes"),
+            ("resumes = 3", "resumes"),
+        ] {
+            let bad = GOOD.replace(
+                "policy = \"soft-grasp\"",
+                &format!("policy = \"soft-grasp\"\n{line}"),
+            );
+            let err = Scenario::parse(&bad, Path::new("x.toml"))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                err.contains("line 17") && err.contains(needle),
+                "{line}: {err}"
+            );
+        }
     }
 
     #[test]
