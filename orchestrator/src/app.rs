@@ -2,11 +2,11 @@
 
 use crate::fmu::Slave;
 use crate::link::{self, Controller};
-use crate::lockstep::{self, Wiring};
+use crate::lockstep::{self, Recovery, Resume, Wiring};
 use crate::metrics::{self, Metrics};
 use crate::process::{spawn_controller, ChildGuard};
 use crate::record::Trajectory;
-use crate::scenario::Scenario;
+use crate::scenario::{OnFailure, Scenario};
 use anyhow::{anyhow, bail, Context, Result};
 use serde_json::json;
 use std::collections::BTreeMap;
@@ -39,6 +39,8 @@ pub struct Case {
     pub name: String,
     pub trajectory: Trajectory,
     pub metrics: Metrics,
+    /// the controller failures the run resumed from
+    pub resumes: Vec<Resume>,
 }
 
 fn write_settings(dir: &Path, scenario: &Scenario) -> Result<Option<PathBuf>> {
@@ -70,6 +72,18 @@ pub fn run_case(
         e.stop,
     )?;
     let wiring = Wiring::resolve(&slave, &scenario.connections)?;
+    let recovery = Recovery::of(&scenario.controller);
+    if recovery.on_failure == OnFailure::Resume
+        && mode != ControllerMode::None
+        && !slave.can_get_and_set_state()
+    {
+        bail!(
+            "on_failure = \"resume\" needs an FMU that can save and restore its state, and the \
+             modelDescription.xml of {} does not declare canGetAndSetFMUstate=\"true\": use \
+             on_failure = \"abort\"",
+            scenario.fmu.path.display()
+        );
+    }
     let encoding = if scenario.controller.encoding == "json" {
         Encoding::Json
     } else {
@@ -140,44 +154,61 @@ pub fn run_case(
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     bar.set_prefix(policy.to_string());
-    let result = lockstep::run(
+    let result = lockstep::run_with(
         scenario,
         &net.run,
         &mut slave,
         &wiring,
         controller.as_ref(),
+        &recovery,
         |k| bar.set_position(k as u64),
+        &mut |message| bar.suspend(|| eprintln!("{policy}: {message}")),
     );
     bar.finish_and_clear();
     let csv = dir.join("trajectory.csv");
     match result {
-        Ok(trajectory) => {
-            trajectory.write_csv(&csv)?;
-            let metrics = metrics::of_trajectory(&trajectory, wiring.joints());
+        Ok(finished) => {
+            finished.trajectory.write_csv(&csv)?;
+            let metrics = metrics::of_trajectory(&finished.trajectory, wiring.joints());
+            if !finished.resumes.is_empty() {
+                eprintln!(
+                    "{policy}: completed after {} resume(s)",
+                    finished.resumes.len()
+                );
+            }
             Ok(Case {
                 name: policy.to_string(),
-                trajectory,
+                trajectory: finished.trajectory,
                 metrics,
+                resumes: finished.resumes,
             })
         }
         Err(aborted) => {
             aborted.trajectory.write_csv(&csv)?;
             let rows = aborted.trajectory.rows.len();
+            let resumed = match aborted.resumes.len() {
+                0 => String::new(),
+                n => format!(" after {n} resume(s)"),
+            };
             Err(aborted.error.context(format!(
-                "run stopped; the trajectory so far ({rows} rows) is in {}",
+                "run stopped{resumed}; the trajectory so far ({rows} rows) is in {}",
                 csv.display()
             )))
         }
     }
 }
 
-/// summary.json: `{"cases": {case: metrics}, "relative": {metric: soft/fixed}}`.
+/// summary.json: `{"cases": {case: metrics + resumes}, "relative": {metric: soft/fixed},
+/// "resumes": total}`; each case's `resumes` counts the controller failures it resumed from.
 pub fn write_summary(path: &Path, cases: &[&Case]) -> Result<serde_json::Value> {
     let mut by_name = BTreeMap::new();
     for c in cases {
-        by_name.insert(c.name.clone(), serde_json::to_value(&c.metrics)?);
+        let mut entry = serde_json::to_value(&c.metrics)?;
+        entry["resumes"] = json!(c.resumes.len());
+        by_name.insert(c.name.clone(), entry);
     }
-    let mut summary = json!({ "cases": by_name });
+    let total: usize = cases.iter().map(|c| c.resumes.len()).sum();
+    let mut summary = json!({ "cases": by_name, "resumes": total });
     let fixed = cases.iter().find(|c| c.name == "fixed");
     let soft = cases.iter().find(|c| c.name == "soft-grasp");
     if let (Some(f), Some(s)) = (fixed, soft) {
@@ -202,11 +233,15 @@ pub fn run(
     scenario_path: &Path,
     mode: ControllerMode,
     policy: Option<&str>,
+    on_failure: Option<OnFailure>,
     net: &Network,
     out: Option<&Path>,
     plots: bool,
 ) -> Result<PathBuf> {
-    let scenario = Scenario::load(scenario_path)?;
+    let mut scenario = Scenario::load(scenario_path)?;
+    if let Some(on_failure) = on_failure {
+        scenario.controller.on_failure = on_failure;
+    }
     let out = out
         .map(Path::to_path_buf)
         .unwrap_or_else(|| PathBuf::from("results").join(Scenario::name(scenario_path)));
@@ -238,6 +273,7 @@ pub fn run(
 pub fn compare(
     scenario_path: &Path,
     mode: ControllerMode,
+    on_failure: Option<OnFailure>,
     net: &Network,
     out: Option<&Path>,
     plots: bool,
@@ -245,7 +281,10 @@ pub fn compare(
     if mode == ControllerMode::None {
         bail!("compare needs a controller: use --controller spawn or external");
     }
-    let scenario = Scenario::load(scenario_path)?;
+    let mut scenario = Scenario::load(scenario_path)?;
+    if let Some(on_failure) = on_failure {
+        scenario.controller.on_failure = on_failure;
+    }
     let out = out
         .map(Path::to_path_buf)
         .unwrap_or_else(|| PathBuf::from("results").join(Scenario::name(scenario_path)));

@@ -3,9 +3,9 @@
 use crate::scenario::ParameterValue;
 use anyhow::{anyhow, bail, Context, Result};
 use fmi::fmi2::import::Fmi2Import;
-use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
+use fmi::fmi2::instance::{CoSimulation, Common, FmuState, InstanceCS};
 use fmi::fmi2::schema::{Causality, ScalarVariableElement};
-use fmi::traits::{FmiImport, FmiInstance};
+use fmi::traits::{FmiImport, FmiInstance, FmiStatus};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -37,6 +37,21 @@ pub struct Slave {
     bool_output_slots: Vec<usize>,
     bool_buffer: Vec<i32>,
     real_buffer: Vec<f64>,
+    can_get_and_set_state: bool,
+}
+
+/// A saved FMU state. One handle is taken from the FMU once and then overwritten in place by
+/// [`Slave::save_state`], since every fresh `fmi2GetFMUstate` handle lives until the instance drops.
+/// It belongs to the [`Slave`] that saved it.
+#[derive(Default)]
+pub struct Checkpoint {
+    state: Option<FmuState>,
+}
+
+impl Checkpoint {
+    pub fn is_saved(&self) -> bool {
+        self.state.is_some()
+    }
 }
 
 fn kind_of(elem: &ScalarVariableElement) -> Option<VarType> {
@@ -88,6 +103,11 @@ impl Slave {
         let import: Fmi2Import = fmi::import::from_path(path)
             .with_context(|| format!("loading the FMU {}", path.display()))?;
         let md = import.model_description();
+        let can_get_and_set_state = md
+            .co_simulation
+            .as_ref()
+            .and_then(|cs| cs.can_get_and_set_fmu_state)
+            .unwrap_or(false);
         let variables: Vec<Var> = md
             .get_model_variables()
             .filter_map(|v| kind_of(&v.elem).map(|kind| (v, kind)))
@@ -149,6 +169,7 @@ impl Slave {
             real_buffer: vec![],
             variables,
             outputs,
+            can_get_and_set_state,
         };
         for (slot, v) in slave.outputs.iter().enumerate() {
             match v.kind {
@@ -223,6 +244,44 @@ impl Slave {
             .do_step(t, h, true)
             .map(|_| ())
             .map_err(|e| anyhow!("fmi2DoStep({t}, {h}) failed: {e}"))
+    }
+
+    /// Whether the modelDescription declares `canGetAndSetFMUstate`.
+    pub fn can_get_and_set_state(&self) -> bool {
+        self.can_get_and_set_state
+    }
+
+    /// Saves the FMU's current state into `checkpoint`, reusing its handle.
+    pub fn save_state(&mut self, checkpoint: &mut Checkpoint) -> Result<()> {
+        match &checkpoint.state {
+            Some(state) => self
+                .instance
+                .update_fmu_state(state)
+                .ok()
+                .map(|_| ())
+                .map_err(|e| anyhow!("fmi2GetFMUstate (checkpoint) failed: {e}")),
+            None => {
+                let state = self
+                    .instance
+                    .get_fmu_state()
+                    .map_err(|e| anyhow!("fmi2GetFMUstate (checkpoint) failed: {e}"))?;
+                checkpoint.state = Some(state);
+                Ok(())
+            }
+        }
+    }
+
+    /// Rolls the FMU back to `checkpoint`.
+    pub fn restore_state(&mut self, checkpoint: &Checkpoint) -> Result<()> {
+        let state = checkpoint
+            .state
+            .as_ref()
+            .ok_or_else(|| anyhow!("no FMU checkpoint has been saved"))?;
+        self.instance
+            .set_fmu_state(state)
+            .ok()
+            .map(|_| ())
+            .map_err(|e| anyhow!("fmi2SetFMUstate (rollback) failed: {e}"))
     }
 
     pub fn terminate(&mut self) {

@@ -2,6 +2,7 @@
 //! query per step on a reused `Querier`.
 
 use anyhow::{anyhow, Context, Result};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 use thiserror::Error;
 use vsj_protocol::codec::{self, Encoding};
@@ -48,6 +49,21 @@ pub struct Controller {
     liveliness: Subscriber<FifoChannelHandler<Sample>>,
     encoding: Encoding,
     timeout: Duration,
+    /// whether the last liveliness event seen was a Put (a controller holds the token)
+    alive: AtomicBool,
+}
+
+impl LinkError {
+    /// A short name of the fault, for reports.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            LinkError::Lost { .. } => "lost",
+            LinkError::Timeout { .. } => "timeout",
+            LinkError::Refused { .. } => "refused",
+            LinkError::BadReply(..) => "bad reply",
+            LinkError::Transport(_) => "transport",
+        }
+    }
 }
 
 impl Controller {
@@ -111,19 +127,63 @@ impl Controller {
             liveliness,
             encoding,
             timeout,
+            alive: AtomicBool::new(true),
         })
     }
 
-    fn check_alive(&self, t: f64) -> Result<(), LinkError> {
+    /// Drains the liveliness events; true if the token was withdrawn among them.
+    fn drain_liveliness(&self) -> bool {
+        let mut withdrawn = false;
         while let Ok(Some(sample)) = self.liveliness.try_recv() {
-            if sample.kind() == SampleKind::Delete {
-                return Err(LinkError::Lost {
-                    run: self.run.clone(),
-                    t,
-                });
-            }
+            let put = sample.kind() == SampleKind::Put;
+            withdrawn |= !put;
+            self.alive.store(put, Ordering::Relaxed);
+        }
+        withdrawn
+    }
+
+    fn check_alive(&self, t: f64) -> Result<(), LinkError> {
+        if self.drain_liveliness() {
+            return Err(LinkError::Lost {
+                run: self.run.clone(),
+                t,
+            });
         }
         Ok(())
+    }
+
+    /// After a failure: waits up to `wait` until a controller holds the run's liveliness token
+    /// (the same one, or a restarted process) and a queryable serves the step key again.
+    pub fn wait_for_return(&self, wait: Duration) -> Result<()> {
+        let deadline = Instant::now() + wait;
+        loop {
+            self.drain_liveliness();
+            if self.alive.load(Ordering::Relaxed)
+                && self
+                    .querier
+                    .matching_status()
+                    .wait()
+                    .map(|s| s.matching())
+                    .unwrap_or(false)
+            {
+                return Ok(());
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Err(anyhow!(
+                    "no controller returned on {} within resume_wait_ms = {} ms",
+                    keys::alive(&self.run),
+                    wait.as_millis()
+                ));
+            }
+            if let Ok(Some(sample)) = self
+                .liveliness
+                .recv_timeout(left.min(Duration::from_millis(25)))
+            {
+                self.alive
+                    .store(sample.kind() == SampleKind::Put, Ordering::Relaxed);
+            }
+        }
     }
 
     /// One request, one reply (or a clear error). Never waits past the timeout.

@@ -1,11 +1,23 @@
 //! The lockstep loop of SPEC.md §5: at each communication point read the FMU outputs, send a
 //! StepRequest, wait for the reply, set the FMU inputs, doStep.
+//!
+//! On a controller failure the run either aborts (keeping the trajectory so far) or resumes: the FMU
+//! is checkpointed every N steps with get/set FMU state, and after a failure the orchestrator waits
+//! for a controller, rebuilds the controller's per-run state by replaying the recorded requests from
+//! `seq = 0` (checking every replayed reply against the recorded command), rolls the FMU back to
+//! its last checkpoint, drops the rows recorded after it, and continues from there. The resumed
+//! trajectory is then the uninterrupted one, bit for bit, as long as FMU and controller are
+//! deterministic; a replay that differs is an error, never a silent divergence.
 
-use crate::fmu::{Slave, VarType};
-use crate::link::Controller;
-use crate::record::Trajectory;
-use crate::scenario::{Connections, Scenario, STATE_SCALARS, STATE_VECTORS};
+use crate::fmu::{Checkpoint, Slave, VarType};
+use crate::link::{Controller, LinkError};
+use crate::record::{self, Trajectory};
+use crate::scenario::{
+    Connections, ControllerSection, OnFailure, Scenario, STATE_SCALARS, STATE_VECTORS,
+};
 use anyhow::{anyhow, Result};
+use serde::Serialize;
+use std::time::Duration;
 use vsj_protocol::{PlantState, StepReply, StepRequest, VERSION};
 
 /// Where each message field comes from, resolved once against the FMU.
@@ -172,10 +184,218 @@ impl Wiring {
     }
 }
 
+/// What a controller failure does to a run: the scenario's `[controller]` `on_failure`,
+/// `checkpoint_every`, `resume_wait_ms` and `max_resumes`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Recovery {
+    pub on_failure: OnFailure,
+    /// steps between FMU checkpoints (>= 1)
+    pub checkpoint_every: usize,
+    /// how long to wait for a controller to return after a failure
+    pub resume_wait: Duration,
+    /// resumes allowed in one run
+    pub max_resumes: u32,
+}
+
+impl Recovery {
+    /// Today's behaviour: the first failure ends the run.
+    pub fn abort() -> Self {
+        Self {
+            on_failure: OnFailure::Abort,
+            checkpoint_every: 1,
+            resume_wait: Duration::ZERO,
+            max_resumes: 0,
+        }
+    }
+
+    pub fn of(section: &ControllerSection) -> Self {
+        Self {
+            on_failure: section.on_failure,
+            checkpoint_every: usize::try_from(section.checkpoint_every.get()).unwrap_or(usize::MAX),
+            resume_wait: Duration::from_millis(section.resume_wait_ms),
+            max_resumes: section.max_resumes,
+        }
+    }
+}
+
+/// One resume of a run, for the report.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Resume {
+    /// seq of the request that failed
+    pub failed_seq: u64,
+    /// s
+    pub failed_t: f64,
+    /// lost, timeout, refused, bad reply or transport
+    pub fault: &'static str,
+    pub error: String,
+    /// seq the run continued from (the checkpoint); the requests before it were replayed
+    pub checkpoint_seq: u64,
+}
+
+/// A run that reached its stop time.
+pub struct Finished {
+    pub trajectory: Trajectory,
+    pub resumes: Vec<Resume>,
+}
+
 /// How a run ended when it did not finish.
 pub struct Aborted {
     pub trajectory: Trajectory,
     pub error: anyhow::Error,
+    /// the resumes that happened before the run gave up
+    pub resumes: Vec<Resume>,
+}
+
+/// The request of step `k` at time `t`, from the FMU outputs `values` read there. A recorded row
+/// gives back the very request that was sent, which is what the replay relies on.
+fn request_of(
+    run_id: &str,
+    k: usize,
+    t: f64,
+    dt: f64,
+    wiring: &Wiring,
+    values: &[f64],
+) -> StepRequest {
+    StepRequest {
+        version: VERSION,
+        run: run_id.to_string(),
+        seq: k as u64,
+        t,
+        dt,
+        contact: wiring.contact(values),
+        state: wiring.state(values),
+    }
+}
+
+/// The first entry where `a` and `b` differ bitwise.
+fn first_difference(a: &[f64], b: &[f64]) -> Option<usize> {
+    (0..a.len().max(b.len()))
+        .find(|&i| a.get(i).map(|x| x.to_bits()) != b.get(i).map(|x| x.to_bits()))
+}
+
+/// Why a replay stopped.
+enum ReplayError {
+    /// the link failed again during the replay, at this step
+    Link(LinkError, usize),
+    /// the controller answered differently: resuming cannot be exact
+    Diverged(anyhow::Error),
+}
+
+/// Re-sends the recorded requests of steps `0..upto` (the first, `seq = 0`, resets the controller's
+/// run) and checks each reply against the recorded command.
+fn replay(
+    controller: &Controller,
+    run_id: &str,
+    dt: f64,
+    wiring: &Wiring,
+    trajectory: &Trajectory,
+    upto: usize,
+) -> Result<(), ReplayError> {
+    for (k, row) in trajectory.rows[..upto].iter().enumerate() {
+        let request = request_of(run_id, k, row.time, dt, wiring, &row.outputs);
+        let reply = controller
+            .step(&request, wiring.joints())
+            .map_err(|e| ReplayError::Link(e, k))?;
+        let recorded = row.command.as_deref().unwrap_or_default();
+        let replayed = record::command_of(&reply);
+        if let Some(i) = first_difference(recorded, &replayed) {
+            let column = trajectory
+                .command_columns()
+                .get(i)
+                .cloned()
+                .unwrap_or_else(|| format!("command entry {i}"));
+            return Err(ReplayError::Diverged(anyhow!(
+                "resuming cannot be exact: the controller is not deterministic. Replaying the \
+                 recorded request seq {k} (t = {}) gave {column} = {} where the run had {}",
+                row.time,
+                replayed.get(i).map_or("nothing".into(), |v| v.to_string()),
+                recorded.get(i).map_or("nothing".into(), |v| v.to_string()),
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The resume loop after `failure` at step `failed`: wait for a controller, replay up to the
+/// checkpoint; a failure during the replay is another resume. Returns when the controller's run is
+/// rebuilt up to `checkpoint_step`, or with the error that ends the run.
+#[allow(clippy::too_many_arguments)]
+fn recover(
+    controller: &Controller,
+    recovery: &Recovery,
+    run_id: &str,
+    dt: f64,
+    wiring: &Wiring,
+    trajectory: &Trajectory,
+    checkpoint_step: usize,
+    mut failure: LinkError,
+    mut failed: usize,
+    resumes: &mut Vec<Resume>,
+    notify: &mut dyn FnMut(&str),
+) -> Result<()> {
+    let time_of = |k: usize| trajectory.rows.get(k).map_or(f64::NAN, |r| r.time);
+    loop {
+        let failed_t = if failed < trajectory.rows.len() {
+            time_of(failed)
+        } else {
+            failure_time(&failure)
+        };
+        if resumes.len() as u32 >= recovery.max_resumes {
+            return Err(anyhow!(
+                "giving up after {} resume(s) (max_resumes = {}): the controller failed again \
+                 at seq {failed} ({}): {failure}",
+                resumes.len(),
+                recovery.max_resumes,
+                failure.kind()
+            ));
+        }
+        notify(&format!(
+            "controller failure at seq {failed}, t = {failed_t} ({}): {failure}; resume {} of at \
+             most {}: waiting up to {} ms for a controller",
+            failure.kind(),
+            resumes.len() + 1,
+            recovery.max_resumes,
+            recovery.resume_wait.as_millis()
+        ));
+        if let Err(e) = controller.wait_for_return(recovery.resume_wait) {
+            return Err(anyhow!(
+                "{e}, after the controller failed at seq {failed} ({}): {failure}",
+                failure.kind()
+            ));
+        }
+        resumes.push(Resume {
+            failed_seq: failed as u64,
+            failed_t,
+            fault: failure.kind(),
+            error: failure.to_string(),
+            checkpoint_seq: checkpoint_step as u64,
+        });
+        match replay(controller, run_id, dt, wiring, trajectory, checkpoint_step) {
+            Ok(()) => {
+                notify(&format!(
+                    "resumed from the checkpoint at seq {checkpoint_step}, t = {}, after \
+                     replaying {checkpoint_step} request(s)",
+                    time_of(checkpoint_step).max(trajectory.rows.first().map_or(0.0, |r| r.time))
+                ));
+                return Ok(());
+            }
+            Err(ReplayError::Link(e, k)) => {
+                failure = e;
+                failed = k;
+            }
+            Err(ReplayError::Diverged(e)) => return Err(e),
+        }
+    }
+}
+
+fn failure_time(e: &LinkError) -> f64 {
+    match e {
+        LinkError::Lost { t, .. }
+        | LinkError::Timeout { t, .. }
+        | LinkError::Refused { t, .. }
+        | LinkError::BadReply(_, t) => *t,
+        LinkError::Transport(_) => f64::NAN,
+    }
 }
 
 /// Runs the scenario in lockstep; on failure returns the trajectory up to the failure.
@@ -185,17 +405,78 @@ pub fn run(
     slave: &mut Slave,
     wiring: &Wiring,
     controller: Option<&Controller>,
-    mut progress: impl FnMut(usize),
+    progress: impl FnMut(usize),
 ) -> Result<Trajectory, Box<Aborted>> {
+    run_with(
+        scenario,
+        run_id,
+        slave,
+        wiring,
+        controller,
+        &Recovery::abort(),
+        progress,
+        &mut |_| {},
+    )
+    .map(|finished| finished.trajectory)
+}
+
+/// [`run`] with a failure policy. `notify` hears about each failure and resume.
+#[allow(clippy::too_many_arguments)]
+pub fn run_with(
+    scenario: &Scenario,
+    run_id: &str,
+    slave: &mut Slave,
+    wiring: &Wiring,
+    controller: Option<&Controller>,
+    recovery: &Recovery,
+    mut progress: impl FnMut(usize),
+    notify: &mut dyn FnMut(&str),
+) -> Result<Finished, Box<Aborted>> {
     let e = &scenario.experiment;
     let steps = scenario.steps();
     let outputs: Vec<String> = slave.outputs().iter().map(|v| v.name.clone()).collect();
     let mut trajectory = Trajectory::new(outputs, controller.is_some().then_some(wiring.joints()));
     let mut values = vec![0.0; slave.outputs().len()];
-    for k in 0..=steps {
+    let resuming = recovery.on_failure == OnFailure::Resume && controller.is_some();
+    let every = recovery.checkpoint_every.max(1);
+    let mut checkpoint = Checkpoint::default();
+    let mut checkpoint_step = 0;
+    // the outputs recorded at the checkpoint, checked after a rollback
+    let mut restored: Option<Vec<f64>> = None;
+    let mut resumes = vec![];
+    macro_rules! abort {
+        ($error:expr) => {{
+            let error = $error;
+            return Err(Box::new(Aborted {
+                trajectory,
+                error,
+                resumes,
+            }));
+        }};
+    }
+    let mut k = 0;
+    while k <= steps {
         let t = e.start + k as f64 * e.step;
         if let Err(error) = slave.read_outputs(&mut values) {
-            return Err(Box::new(Aborted { trajectory, error }));
+            abort!(error);
+        }
+        if let Some(expected) = restored.take() {
+            if let Some(i) = first_difference(&expected, &values) {
+                abort!(anyhow!(
+                    "rolling the FMU back to its checkpoint at t = {t} did not restore its \
+                     outputs exactly ({}: {} recorded, {} after fmi2SetFMUstate), so the run \
+                     cannot resume exactly",
+                    trajectory.outputs[i],
+                    expected[i],
+                    values[i]
+                ));
+            }
+        }
+        if resuming && k % every == 0 && k < steps {
+            if let Err(error) = slave.save_state(&mut checkpoint) {
+                abort!(error);
+            }
+            checkpoint_step = k;
         }
         if k == steps {
             trajectory.push(t, &values, None);
@@ -204,23 +485,45 @@ pub fn run(
         let reply = match controller {
             None => None,
             Some(c) => {
-                let request = StepRequest {
-                    version: VERSION,
-                    run: run_id.to_string(),
-                    seq: k as u64,
-                    t,
-                    dt: e.step,
-                    contact: wiring.contact(&values),
-                    state: wiring.state(&values),
-                };
+                let request = request_of(run_id, k, t, e.step, wiring, &values);
                 match c.step(&request, wiring.joints()) {
                     Ok(reply) => Some(reply),
+                    Err(err) if resuming => {
+                        let recovered = recover(
+                            c,
+                            recovery,
+                            run_id,
+                            e.step,
+                            wiring,
+                            &trajectory,
+                            checkpoint_step,
+                            err,
+                            k,
+                            &mut resumes,
+                            notify,
+                        );
+                        if let Err(error) = recovered {
+                            trajectory.push(t, &values, None);
+                            abort!(error);
+                        }
+                        if let Err(error) = slave.restore_state(&checkpoint) {
+                            abort!(error);
+                        }
+                        restored = Some(match trajectory.rows.get(checkpoint_step) {
+                            Some(row) => row.outputs.clone(),
+                            None => values.clone(),
+                        });
+                        trajectory.rows.truncate(checkpoint_step);
+                        k = checkpoint_step;
+                        progress(k);
+                        continue;
+                    }
                     Err(err) => {
                         trajectory.push(t, &values, None);
-                        return Err(Box::new(Aborted {
-                            trajectory,
-                            error: err.into(),
-                        }));
+                        abort!(anyhow!(
+                            "{err} (on_failure = \"abort\"; \"resume\" would continue from an \
+                             FMU checkpoint)"
+                        ));
                     }
                 }
             }
@@ -231,10 +534,14 @@ pub fn run(
             .map_or(Ok(()), |r| wiring.apply(slave, r))
             .and_then(|_| slave.do_step(t, e.step));
         if let Err(error) = stepped {
-            return Err(Box::new(Aborted { trajectory, error }));
+            abort!(error);
         }
-        progress(k + 1);
+        k += 1;
+        progress(k);
     }
     slave.terminate();
-    Ok(trajectory)
+    Ok(Finished {
+        trajectory,
+        resumes,
+    })
 }

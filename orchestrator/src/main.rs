@@ -51,6 +51,9 @@ struct RunArgs {
     /// skip the PNG plots
     #[arg(long)]
     no_plots: bool,
+    /// override the scenario's controller.on_failure: abort or resume
+    #[arg(long, value_name = "POLICY")]
+    on_failure: Option<orchestrator::scenario::OnFailure>,
     #[command(flatten)]
     net: Net,
 }
@@ -157,6 +160,7 @@ fn main() -> Result<()> {
                 &args.scenario,
                 mode(args.controller),
                 policy.as_deref(),
+                args.on_failure,
                 &network(args.net),
                 args.out.as_deref(),
                 !args.no_plots,
@@ -167,6 +171,7 @@ fn main() -> Result<()> {
             let out = app::compare(
                 &args.scenario,
                 mode(args.controller),
+                args.on_failure,
                 &network(args.net),
                 args.out.as_deref(),
                 !args.no_plots,

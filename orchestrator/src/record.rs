@@ -15,6 +15,23 @@ pub const COMMAND_COLUMNS: [&str; 6] = [
     "theta_r_desired",
 ];
 
+/// A reply's recorded command: COMMAND_COLUMNS x joint, Booleans as 0/1.
+pub fn command_of(r: &StepReply) -> Vec<f64> {
+    let mut c = vec![];
+    let bools: Vec<f64> = r.brake.iter().map(|&b| if b { 1.0 } else { 0.0 }).collect();
+    for field in [
+        &r.tau_d,
+        &bools,
+        &r.tau_r,
+        &r.k_cmd,
+        &r.k_desired,
+        &r.theta_r_desired,
+    ] {
+        c.extend_from_slice(field);
+    }
+    c
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct Row {
     pub time: f64,
@@ -41,25 +58,10 @@ impl Trajectory {
     }
 
     pub fn push(&mut self, time: f64, outputs: &[f64], reply: Option<&StepReply>) {
-        let command = reply.map(|r| {
-            let mut c = vec![];
-            let bools: Vec<f64> = r.brake.iter().map(|&b| if b { 1.0 } else { 0.0 }).collect();
-            for field in [
-                &r.tau_d,
-                &bools,
-                &r.tau_r,
-                &r.k_cmd,
-                &r.k_desired,
-                &r.theta_r_desired,
-            ] {
-                c.extend_from_slice(field);
-            }
-            c
-        });
         self.rows.push(Row {
             time,
             outputs: outputs.to_vec(),
-            command,
+            command: reply.map(command_of),
         });
     }
 
