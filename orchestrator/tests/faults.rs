@@ -524,3 +524,65 @@ fn bad_failure_policy_values_are_refused_with_the_line() {
     );
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// A copy of our FMU whose modelDescription.xml no longer declares canGetAndSetFMUstate.
+fn fmu_without_state(dir: &Path) -> PathBuf {
+    use std::io::{Read, Write};
+    let source = root().join("target/fmu/vsj_space_manipulator.fmu");
+    let mut archive = zip::ZipArchive::new(std::fs::File::open(source).unwrap()).unwrap();
+    let path = dir.join("stateless.fmu");
+    let mut writer = zip::ZipWriter::new(std::fs::File::create(&path).unwrap());
+    for i in 0..archive.len() {
+        let mut entry = archive.by_index(i).unwrap();
+        let name = entry.name().to_string();
+        let mut bytes = vec![];
+        entry.read_to_end(&mut bytes).unwrap();
+        if name == "modelDescription.xml" {
+            let text = String::from_utf8(bytes).unwrap();
+            let changed = text.replace(
+                "canGetAndSetFMUstate=\"true\"",
+                "canGetAndSetFMUstate=\"false\"",
+            );
+            assert_ne!(changed, text, "the FMU declares canGetAndSetFMUstate");
+            bytes = changed.into_bytes();
+        }
+        writer
+            .start_file(name, zip::write::SimpleFileOptions::default())
+            .unwrap();
+        writer.write_all(&bytes).unwrap();
+    }
+    writer.finish().unwrap();
+    path
+}
+
+#[test]
+fn resume_is_refused_at_start_for_an_fmu_that_cannot_get_and_set_its_state() {
+    fmu_exists();
+    let dir = temp_dir("stateless");
+    let fmu = fmu_without_state(&dir);
+    let path = scenario(&dir, &[]);
+    let text = std::fs::read_to_string(&path).unwrap().replace(
+        "target/fmu/vsj_space_manipulator.fmu",
+        fmu.to_str().unwrap(),
+    );
+    std::fs::write(&path, text).unwrap();
+    let port = free_port();
+    let _ctrl = controller_svc(port);
+    let out = dir.join("out");
+    let o = external(&path, "stateless", port, &out, &["--on-failure", "resume"])
+        .output()
+        .unwrap();
+    let err = stderr(&o);
+    assert!(!o.status.success(), "{err}");
+    assert!(
+        err.contains("on_failure = \"resume\" needs an FMU that can save and restore its state")
+            && err.contains("canGetAndSetFMUstate"),
+        "{err}"
+    );
+    assert!(!out.join("trajectory.csv").exists(), "nothing ran");
+    // The same FMU runs under the default policy.
+    let o = external(&path, "stateless", port, &out, &[]).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(std::fs::read(out.join("trajectory.csv")).unwrap() == baseline());
+    std::fs::remove_dir_all(dir).unwrap();
+}
