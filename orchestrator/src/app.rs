@@ -198,13 +198,15 @@ pub fn run_case(
     }
 }
 
-/// summary.json: `{"cases": {case: metrics + resumes}, "relative": {metric: soft/fixed},
-/// "resumes": total}`; each case's `resumes` counts the controller failures it resumed from.
+/// summary.json: `{"cases": {case: metrics + resumes + resume_log}, "relative": {metric: soft/fixed},
+/// "resumes": total}`; each case's `resumes` counts the controller failures it resumed from, and
+/// `resume_log` lists them.
 pub fn write_summary(path: &Path, cases: &[&Case]) -> Result<serde_json::Value> {
     let mut by_name = BTreeMap::new();
     for c in cases {
         let mut entry = serde_json::to_value(&c.metrics)?;
         entry["resumes"] = json!(c.resumes.len());
+        entry["resume_log"] = serde_json::to_value(&c.resumes)?;
         by_name.insert(c.name.clone(), entry);
     }
     let total: usize = cases.iter().map(|c| c.resumes.len()).sum();

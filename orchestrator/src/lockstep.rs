@@ -324,7 +324,7 @@ fn recover(
     controller: &Controller,
     recovery: &Recovery,
     run_id: &str,
-    dt: f64,
+    (start, dt): (f64, f64),
     wiring: &Wiring,
     trajectory: &Trajectory,
     checkpoint_step: usize,
@@ -333,19 +333,17 @@ fn recover(
     resumes: &mut Vec<Resume>,
     notify: &mut dyn FnMut(&str),
 ) -> Result<()> {
-    let time_of = |k: usize| trajectory.rows.get(k).map_or(f64::NAN, |r| r.time);
+    // the loop's own formula, so that the times reported are the requests' times
+    let time_of = |k: usize| start + k as f64 * dt;
     loop {
-        let failed_t = if failed < trajectory.rows.len() {
-            time_of(failed)
-        } else {
-            failure_time(&failure)
-        };
+        let failed_t = time_of(failed);
         if resumes.len() as u32 >= recovery.max_resumes {
             return Err(anyhow!(
-                "giving up after {} resume(s) (max_resumes = {}): the controller failed again \
-                 at seq {failed} ({}): {failure}",
+                "giving up after {} resume(s) (max_resumes = {}): the controller failed{} at seq \
+                 {failed} ({}): {failure}",
                 resumes.len(),
                 recovery.max_resumes,
+                if resumes.is_empty() { "" } else { " again" },
                 failure.kind()
             ));
         }
@@ -375,7 +373,7 @@ fn recover(
                 notify(&format!(
                     "resumed from the checkpoint at seq {checkpoint_step}, t = {}, after \
                      replaying {checkpoint_step} request(s)",
-                    time_of(checkpoint_step).max(trajectory.rows.first().map_or(0.0, |r| r.time))
+                    time_of(checkpoint_step)
                 ));
                 return Ok(());
             }
@@ -385,16 +383,6 @@ fn recover(
             }
             Err(ReplayError::Diverged(e)) => return Err(e),
         }
-    }
-}
-
-fn failure_time(e: &LinkError) -> f64 {
-    match e {
-        LinkError::Lost { t, .. }
-        | LinkError::Timeout { t, .. }
-        | LinkError::Refused { t, .. }
-        | LinkError::BadReply(_, t) => *t,
-        LinkError::Transport(_) => f64::NAN,
     }
 }
 
@@ -493,7 +481,7 @@ pub fn run_with(
                             c,
                             recovery,
                             run_id,
-                            e.step,
+                            (e.start, e.step),
                             wiring,
                             &trajectory,
                             checkpoint_step,

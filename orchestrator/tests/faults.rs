@@ -167,6 +167,16 @@ fn summary_resumes(out: &Path) -> u64 {
         summary["cases"]["soft-grasp"]["resumes"], summary["resumes"],
         "{summary}"
     );
+    let log = summary["cases"]["soft-grasp"]["resume_log"]
+        .as_array()
+        .unwrap();
+    assert_eq!(log.len() as u64, summary["resumes"].as_u64().unwrap());
+    for entry in log {
+        assert!(
+            entry["checkpoint_seq"].as_u64().unwrap() <= entry["failed_seq"].as_u64().unwrap(),
+            "{entry}"
+        );
+    }
     summary["resumes"].as_u64().unwrap()
 }
 
@@ -581,7 +591,9 @@ fn resume_is_refused_at_start_for_an_fmu_that_cannot_get_and_set_its_state() {
     );
     assert!(!out.join("trajectory.csv").exists(), "nothing ran");
     // The same FMU runs under the default policy.
-    let o = external(&path, "stateless", port, &out, &[]).output().unwrap();
+    let o = external(&path, "stateless", port, &out, &[])
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(std::fs::read(out.join("trajectory.csv")).unwrap() == baseline());
     std::fs::remove_dir_all(dir).unwrap();
