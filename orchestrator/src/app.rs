@@ -1,8 +1,8 @@
 //! The orchestrator's commands, as library functions (the binary only parses arguments).
 
 use crate::fmu::Slave;
-use crate::link::{self, Controller};
-use crate::lockstep::{self, Recovery, Resume, Wiring};
+use crate::link::{self, Controller, LinkError};
+use crate::lockstep::{self, Recovery, Resume, Supervisor, Wiring};
 use crate::metrics::{self, Metrics};
 use crate::process::{spawn_controller, ChildGuard};
 use crate::record::Trajectory;
@@ -13,6 +13,46 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 use vsj_protocol::codec::Encoding;
+
+/// The master's side of a resume: it reports on stderr, and restarts a controller it spawned
+/// itself when that controller exited or stopped answering.
+struct Master<'a> {
+    policy: &'a str,
+    bar: &'a indicatif::ProgressBar,
+    child: Option<&'a mut ChildGuard>,
+}
+
+impl Supervisor for Master<'_> {
+    fn notify(&mut self, message: &str) {
+        self.bar.suspend(|| eprintln!("{}: {message}", self.policy));
+    }
+
+    fn revive(&mut self, failure: &LinkError) -> Result<Option<String>> {
+        let Some(child) = self.child.as_deref_mut() else {
+            return Ok(None);
+        };
+        // A killed process withdraws its token as its sockets close, a moment before it can be reaped.
+        let deadline = std::time::Instant::now() + Duration::from_millis(500);
+        while matches!(failure, LinkError::Lost { .. })
+            && !child.exited()
+            && std::time::Instant::now() < deadline
+        {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let why = if child.exited() {
+            "it exited"
+        } else if matches!(failure, LinkError::Timeout { .. }) {
+            "it stopped answering"
+        } else {
+            return Ok(None);
+        };
+        child.restart()?;
+        Ok(Some(format!(
+            "restarted the controller it had spawned ({why}) on {}",
+            child.endpoint
+        )))
+    }
+}
 
 /// How the controller is provided.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -162,7 +202,11 @@ pub fn run_case(
         controller.as_ref(),
         &recovery,
         |k| bar.set_position(k as u64),
-        &mut |message| bar.suspend(|| eprintln!("{policy}: {message}")),
+        &mut Master {
+            policy,
+            bar: &bar,
+            child: _child.as_mut(),
+        },
     );
     bar.finish_and_clear();
     let csv = dir.join("trajectory.csv");

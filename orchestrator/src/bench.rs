@@ -50,7 +50,7 @@ fn spawn(args: &[&str]) -> Result<ChildGuard> {
         .stderr(Stdio::null())
         .spawn()
         .context("starting controller-svc")?;
-    Ok(ChildGuard { child, endpoint })
+    Ok(ChildGuard::adopt(child, endpoint))
 }
 
 /// Round trips of the real protocol against controller-svc (fixed policy) and of raw bytes of

@@ -316,6 +316,26 @@ fn replay(
     Ok(())
 }
 
+/// What the master around the loop does on controller failures.
+///
+/// Any `FnMut(&str)` is a supervisor that only listens; a master that started the controller
+/// itself also restarts it in [`Supervisor::revive`].
+pub trait Supervisor {
+    /// hears about each failure and resume, one line each
+    fn notify(&mut self, message: &str);
+    /// Called after each controller failure under `resume`, before waiting for a controller to
+    /// return. Returns what it did, if anything (for the log); an error ends the run.
+    fn revive(&mut self, _failure: &LinkError) -> Result<Option<String>> {
+        Ok(None)
+    }
+}
+
+impl<F: FnMut(&str)> Supervisor for F {
+    fn notify(&mut self, message: &str) {
+        self(message)
+    }
+}
+
 /// The resume loop after `failure` at step `failed`: wait for a controller, replay up to the
 /// checkpoint; a failure during the replay is another resume. Returns when the controller's run is
 /// rebuilt up to `checkpoint_step`, or with the error that ends the run.
@@ -331,7 +351,7 @@ fn recover(
     mut failure: LinkError,
     mut failed: usize,
     resumes: &mut Vec<Resume>,
-    notify: &mut dyn FnMut(&str),
+    supervisor: &mut dyn Supervisor,
 ) -> Result<()> {
     // the loop's own formula, so that the times reported are the requests' times
     let time_of = |k: usize| start + k as f64 * dt;
@@ -347,7 +367,7 @@ fn recover(
                 failure.kind()
             ));
         }
-        notify(&format!(
+        supervisor.notify(&format!(
             "controller failure at seq {failed}, t = {failed_t} ({}): {failure}; resume {} of at \
              most {}: waiting up to {} ms for a controller",
             failure.kind(),
@@ -355,6 +375,16 @@ fn recover(
             recovery.max_resumes,
             recovery.resume_wait.as_millis()
         ));
+        match supervisor.revive(&failure) {
+            Ok(Some(done)) => supervisor.notify(&done),
+            Ok(None) => {}
+            Err(e) => {
+                return Err(e.context(format!(
+                    "restarting the controller after it failed at seq {failed} ({})",
+                    failure.kind()
+                )))
+            }
+        }
         if let Err(e) = controller.wait_for_return(recovery.resume_wait) {
             return Err(anyhow!(
                 "{e}, after the controller failed at seq {failed} ({}): {failure}",
@@ -370,7 +400,7 @@ fn recover(
         });
         match replay(controller, run_id, dt, wiring, trajectory, checkpoint_step) {
             Ok(()) => {
-                notify(&format!(
+                supervisor.notify(&format!(
                     "resumed from the checkpoint at seq {checkpoint_step}, t = {}, after \
                      replaying {checkpoint_step} request(s)",
                     time_of(checkpoint_step)
@@ -403,12 +433,13 @@ pub fn run(
         controller,
         &Recovery::abort(),
         progress,
-        &mut |_| {},
+        &mut |_: &str| {},
     )
     .map(|finished| finished.trajectory)
 }
 
-/// [`run`] with a failure policy. `notify` hears about each failure and resume.
+/// [`run`] with a failure policy. `supervisor` hears about each failure and resume, and may
+/// restart the controller.
 #[allow(clippy::too_many_arguments)]
 pub fn run_with(
     scenario: &Scenario,
@@ -418,7 +449,7 @@ pub fn run_with(
     controller: Option<&Controller>,
     recovery: &Recovery,
     mut progress: impl FnMut(usize),
-    notify: &mut dyn FnMut(&str),
+    supervisor: &mut dyn Supervisor,
 ) -> Result<Finished, Box<Aborted>> {
     let e = &scenario.experiment;
     let steps = scenario.steps();
@@ -488,7 +519,7 @@ pub fn run_with(
                             err,
                             k,
                             &mut resumes,
-                            notify,
+                            supervisor,
                         );
                         if let Err(error) = recovered {
                             trajectory.push(t, &values, None);

@@ -4,10 +4,66 @@ use anyhow::{anyhow, Context, Result};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 
-/// A child process that is killed and reaped when dropped.
+/// A child process that is killed and reaped when dropped. It remembers how it was started, so
+/// that [`ChildGuard::restart`] can start it again on the same port.
 pub struct ChildGuard {
     pub child: Child,
     pub endpoint: String,
+    port: u16,
+    binary: PathBuf,
+    args: Vec<std::ffi::OsString>,
+    log: Option<PathBuf>,
+}
+
+impl ChildGuard {
+    /// Guards a process started elsewhere; it cannot be restarted.
+    pub fn adopt(child: Child, endpoint: String) -> Self {
+        Self {
+            child,
+            endpoint,
+            port: 0,
+            binary: PathBuf::new(),
+            args: vec![],
+            log: None,
+        }
+    }
+
+    /// Whether the process has exited (it is reaped if so).
+    pub fn exited(&mut self) -> bool {
+        !matches!(self.child.try_wait(), Ok(None))
+    }
+
+    /// Stops the process if it still runs, and starts it again with the same arguments on the
+    /// same port; its log, if any, is appended to.
+    pub fn restart(&mut self) -> Result<()> {
+        if self.port == 0 {
+            return Err(anyhow!("this process was not started by spawn_controller"));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        let mut cmd = Command::new(&self.binary);
+        cmd.args(&self.args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null());
+        match &self.log {
+            Some(path) => {
+                let file = std::fs::OpenOptions::new()
+                    .append(true)
+                    .create(true)
+                    .open(path)
+                    .with_context(|| format!("opening {}", path.display()))?;
+                cmd.stderr(file);
+            }
+            None => {
+                cmd.stderr(Stdio::inherit());
+            }
+        }
+        self.child = cmd
+            .spawn()
+            .map_err(|e| anyhow!("restarting the controller {}: {e}", self.binary.display()))?;
+        let port = self.port;
+        wait_for_port(self, port, std::time::Duration::from_secs(10))
+    }
 }
 
 impl Drop for ChildGuard {
@@ -61,14 +117,17 @@ pub fn spawn_controller_with(
     let port = free_port()?;
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let binary = controller_binary();
-    let mut cmd = Command::new(&binary);
-    cmd.args(["--listen", &endpoint, "--policy", policy])
-        .stdin(Stdio::null())
-        .args(extra)
-        .stdout(Stdio::null());
+    let mut args: Vec<std::ffi::OsString> = ["--listen", &endpoint, "--policy", policy]
+        .iter()
+        .map(Into::into)
+        .collect();
+    args.extend(extra.iter().map(Into::into));
     if let Some(config) = config {
-        cmd.arg("--config").arg(config);
+        args.push("--config".into());
+        args.push(config.into());
     }
+    let mut cmd = Command::new(&binary);
+    cmd.args(&args).stdin(Stdio::null()).stdout(Stdio::null());
     match log {
         Some(path) => {
             let file = std::fs::File::create(path)
@@ -80,7 +139,14 @@ pub fn spawn_controller_with(
         }
     }
     let child = cmd.spawn().map_err(|e| anyhow!("starting the controller {}: {e} (build it with cargo build --release -p controller-svc, or set VSJ_CONTROLLER_SVC)", binary.display()))?;
-    let mut guard = ChildGuard { child, endpoint };
+    let mut guard = ChildGuard {
+        child,
+        endpoint,
+        port,
+        binary,
+        args,
+        log: log.map(Path::to_path_buf),
+    };
     wait_for_port(&mut guard, port, std::time::Duration::from_secs(10))?;
     Ok(guard)
 }

@@ -598,3 +598,138 @@ fn resume_is_refused_at_start_for_an_fmu_that_cannot_get_and_set_its_state() {
     assert!(std::fs::read(out.join("trajectory.csv")).unwrap() == baseline());
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// With `--controller spawn` (the default) nobody else can bring the controller back: under
+/// `resume` the orchestrator restarts the controller it spawned, on the same port, and resumes.
+/// The controller is started through a wrapper (`VSJ_CONTROLLER_SVC`) that records each PID and
+/// endpoint; the test kills the first one by its PID once its stiffness samples show step 40.
+#[test]
+fn a_spawned_controller_that_dies_is_restarted_by_the_orchestrator_and_resumes_exactly() {
+    use zenoh::Wait;
+    let _ = baseline();
+    let dir = temp_dir("spawned-restart");
+    let started = dir.join("started");
+    let wrapper = dir.join("controller-svc");
+    std::fs::write(
+        &wrapper,
+        format!(
+            "#!/bin/sh\necho \"$$ $2\" >> '{}'\nexec '{}' \"$@\"\n",
+            started.display(),
+            controller_binary().display()
+        ),
+    )
+    .unwrap();
+    let mut perms = std::fs::metadata(&wrapper).unwrap().permissions();
+    std::os::unix::fs::PermissionsExt::set_mode(&mut perms, 0o755);
+    std::fs::set_permissions(&wrapper, perms).unwrap();
+    // Whatever happens, every controller the wrapper started is stopped by its PID at the end.
+    struct Spawned(PathBuf);
+    impl Drop for Spawned {
+        fn drop(&mut self) {
+            for line in std::fs::read_to_string(&self.0).unwrap_or_default().lines() {
+                if let Some((pid, _)) = line.split_once(' ') {
+                    let _ = Command::new("kill")
+                        .args(["-KILL", pid])
+                        .stderr(Stdio::null())
+                        .status();
+                }
+            }
+        }
+    }
+    let _spawned = Spawned(started.clone());
+    let out = dir.join("out");
+    let run = Command::new(env!("CARGO_BIN_EXE_orchestrator"))
+        .current_dir(root())
+        .env("VSJ_CONTROLLER_SVC", &wrapper)
+        .args([
+            "run",
+            "--no-plots",
+            "--run",
+            "spawned",
+            "--on-failure",
+            "resume",
+        ])
+        .arg(scenario(&dir, &[]))
+        .arg("--out")
+        .arg(&out)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut run = Proc(run);
+    // the first controller: "PID ENDPOINT"
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let first = loop {
+        if let Some(line) = std::fs::read_to_string(&started)
+            .ok()
+            .and_then(|s| s.lines().next().map(str::to_string))
+        {
+            break line;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the controller was never spawned"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    let (pid, endpoint) = first.split_once(' ').unwrap();
+    let pid: i32 = pid.parse().unwrap();
+    let session =
+        zenoh::open(controller::service::zenoh_config(&[], &[endpoint.to_string()], None).unwrap())
+            .wait()
+            .unwrap();
+    let samples = session
+        .declare_subscriber("vsj/spawned/stiffness")
+        .wait()
+        .unwrap();
+    loop {
+        let sample = samples
+            .recv_timeout(Duration::from_secs(30))
+            .expect("the spawned controller's stiffness samples")
+            .expect("a sample before the run's end");
+        let s: vsj_protocol::StiffnessSample = vsj_protocol::codec::decode(
+            &sample.payload().to_bytes(),
+            vsj_protocol::codec::Encoding::Bincode,
+        )
+        .unwrap();
+        if s.seq >= 40 {
+            break;
+        }
+    }
+    // SIGKILL, by the PID the wrapper recorded (it exec'd controller-svc)
+    let killed = Command::new("kill")
+        .args(["-KILL", &pid.to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let status = common::wait_exit(&mut run, Duration::from_secs(60), "the orchestrator hangs");
+    let mut err = vec![];
+    std::io::Read::read_to_end(run.0.stderr.as_mut().unwrap(), &mut err).unwrap();
+    let o = Output {
+        status,
+        stdout: vec![],
+        stderr: err,
+    };
+    assert_resumed(&o, &out, 1);
+    assert!(
+        stderr(&o).contains("restarted the controller it had spawned (it exited)"),
+        "{}",
+        stderr(&o)
+    );
+    let spawned = std::fs::read_to_string(&started).unwrap();
+    let endpoints: Vec<&str> = spawned
+        .lines()
+        .map(|l| l.split_once(' ').unwrap().1)
+        .collect();
+    assert_eq!(
+        endpoints,
+        [endpoint, endpoint],
+        "restarted on the same port"
+    );
+    drop(samples);
+    let _ = session.close().wait();
+    drop(run);
+    drop(_spawned);
+    std::fs::remove_dir_all(dir).unwrap();
+}
