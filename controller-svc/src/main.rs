@@ -39,9 +39,13 @@ struct Cli {
     /// largest step request accepted, bytes; larger ones are refused with code `length`
     #[arg(long, value_name = "BYTES", default_value_t = service::Limits::default().max_payload)]
     max_payload: usize,
-    /// free a run's state after this many seconds without a request
+    /// free a run's state, and unused per-run settings, after this many seconds without a request
+    /// (runs whose orchestrator holds vsj/{run}/orchestrator/alive are freed when it goes away)
     #[arg(long, value_name = "SECONDS", default_value_t = service::Limits::default().idle_timeout.as_secs_f64())]
     idle_timeout_s: f64,
+    /// worker threads; each run is handled by one of them, in order (default: the number of cores)
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1024))]
+    workers: Option<u32>,
 }
 
 #[derive(Subcommand)]
@@ -92,8 +96,13 @@ fn serve(cli: &Cli) -> anyhow::Result<()> {
     let limits = service::Limits {
         max_payload: cli.max_payload,
         idle_timeout,
+        ..service::Limits::default()
     };
-    let mut svc = service::Service::new(settings, cli.policy)?.with_limits(limits);
+    let svc = service::Service::new(settings, cli.policy)?.with_limits(limits);
+    let workers = cli.workers.map_or_else(
+        || std::thread::available_parallelism().map_or(1, |n| n.get()),
+        |n| n as usize,
+    );
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let flag = stop.clone();
     ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed))
@@ -101,7 +110,11 @@ fn serve(cli: &Cli) -> anyhow::Result<()> {
     let config = service::zenoh_config(&cli.listen, &cli.connect, cli.zenoh_config.as_deref())?;
     let session = zenoh::Wait::wait(zenoh::open(config))
         .map_err(|e| anyhow::anyhow!("opening the Zenoh session: {e}"))?;
-    service::serve_scope(&session, &mut svc, scope, stop)?;
+    let status = service::serve_scope(&session, svc, workers, scope, stop)?;
+    eprintln!(
+        "controller-svc: stopping ({} requests served, {} refused, {} runs active)",
+        status.served, status.refusals, status.active_runs
+    );
     // The queryable and the token are undeclared; closing the session can wait on a stuck peer for
     // its internal timeout, so leave without it.
     std::process::exit(0)

@@ -4,6 +4,17 @@
 //!
 //! A bad request gets an `ErrorReply` through `reply_err` naming the problem; the service goes on
 //! serving every run. Replies and publications use the encoding the run's requests came in.
+//!
+//! Lifetime of a run's state (additive to SPEC §3):
+//! - an orchestrator may hold the liveliness token `vsj/{run}/orchestrator/alive` while its run goes on;
+//!   when the token goes away, the run's state is freed once the run has been quiet for
+//!   [`Limits::end_grace`] (so that a late withdrawal cannot free a run restarted under the same id);
+//! - a run without that token (a Python orchestrator, say) is freed after [`Limits::idle_timeout`] without
+//!   requests, and so are per-run settings that no `seq == 0` ever used.
+//!
+//! Workers: [`serve_scope`] spreads the runs over `workers` threads by a hash of the run id. Each run
+//! lives on one worker, which handles its requests in arrival order, one at a time; a run's replies
+//! depend on its own requests only. `vsj/@service/status` answers with [`Status`] as JSON.
 
 use crate::policy::{
     Command, FixedStiffness, FixedStiffnessConfig, Policy, PolicyError, SoftGrasp, SoftGraspConfig,
@@ -13,7 +24,7 @@ use serde::Deserialize;
 use std::collections::HashMap;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use vsj_dynamics::plant::Outputs;
@@ -23,6 +34,7 @@ use vsj_protocol::{
     Telemetry, VERSION,
 };
 use zenoh::query::Query;
+use zenoh::sample::SampleKind;
 use zenoh::{Session, Wait};
 
 /// A loopback-friendly Zenoh configuration shared by the service and the orchestrator: peer mode,
@@ -158,25 +170,56 @@ impl RunSettings {
     }
 }
 
-/// Per-run settings received and not yet used, by run id. Shared between the settings queryable's
-/// callback and the step loop; the next `seq == 0` of a run takes (consumes) its entry.
+/// Per-run settings received and not yet used, by run id, with when they arrived. Shared between the
+/// settings queryable's callback and the workers; the next `seq == 0` of a run takes (consumes) its
+/// entry, and entries nobody takes expire with the idle timeout.
 #[derive(Clone, Debug, Default)]
-pub struct PendingSettings(Arc<Mutex<HashMap<String, RunSettings>>>);
+pub struct PendingSettings(Arc<Mutex<HashMap<String, (RunSettings, Instant)>>>);
 
 impl PendingSettings {
     /// Stores `text` for the next start of `run`, or says why it is refused.
     pub fn configure(&self, run: &str, text: &str, default_kind: PolicyKind) -> Result<()> {
+        self.configure_at(run, text, default_kind, Instant::now())
+    }
+
+    /// [`PendingSettings::configure`] with the arrival time given.
+    pub fn configure_at(
+        &self,
+        run: &str,
+        text: &str,
+        default_kind: PolicyKind,
+        now: Instant,
+    ) -> Result<()> {
         keys::validate_run(run).map_err(|e| anyhow!(e))?;
         let settings = RunSettings::parse(text, default_kind)?;
-        self.0
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .insert(run.to_string(), settings);
+        self.lock().insert(run.to_string(), (settings, now));
         Ok(())
     }
 
+    /// How many runs have settings waiting.
+    pub fn len(&self) -> usize {
+        self.lock().len()
+    }
+
+    /// Whether no settings are waiting.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
     fn take(&self, run: &str) -> Option<RunSettings> {
-        self.0.lock().unwrap_or_else(|p| p.into_inner()).remove(run)
+        self.lock().remove(run).map(|(settings, _)| settings)
+    }
+
+    /// Drops the settings older than `timeout` at `now`; returns how many.
+    fn expire(&self, now: Instant, timeout: Duration) -> usize {
+        let mut pending = self.lock();
+        let before = pending.len();
+        pending.retain(|_, (_, at)| now.saturating_duration_since(*at) <= timeout);
+        before - pending.len()
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, HashMap<String, (RunSettings, Instant)>> {
+        self.0.lock().unwrap_or_else(|p| p.into_inner())
     }
 }
 
@@ -264,8 +307,10 @@ struct Run {
     last_t: f64,
     /// requests of this run refused, kept across `seq == 0` resets
     refusals: u64,
-    /// when the run's last request arrived, for [`Service::expire_idle`]
+    /// when the run's last request arrived, for [`Service::expire`]
     last_request: Instant,
+    /// when its orchestrator's liveliness token went away, if it did and no request came since
+    ended_at: Option<Instant>,
 }
 
 /// Limits on what the service accepts and keeps (issue 6, input limits).
@@ -273,8 +318,12 @@ struct Run {
 pub struct Limits {
     /// largest request payload accepted, bytes; larger ones are refused (`length`) undecoded
     pub max_payload: usize,
-    /// a run with no request for this long is freed
+    /// a run with no request for this long is freed, and so are per-run settings unused for this long
     pub idle_timeout: Duration,
+    /// a run whose orchestrator token went away is freed after this long without requests. It only
+    /// guards against a withdrawal that arrives after the same run id was started again, by another
+    /// session: that run's next request, a step period later, keeps it.
+    pub end_grace: Duration,
 }
 
 impl Default for Limits {
@@ -282,7 +331,51 @@ impl Default for Limits {
         Self {
             max_payload: 64 * 1024,
             idle_timeout: Duration::from_secs(60),
+            end_grace: Duration::from_millis(500),
         }
+    }
+}
+
+/// What [`Service::expire`] freed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Freed {
+    /// runs whose orchestrator token went away
+    pub ended: usize,
+    /// runs idle past the timeout
+    pub idle: usize,
+    /// per-run settings unused past the timeout
+    pub settings: usize,
+}
+
+/// The service's live state, the JSON answer on `vsj/@service/status`. Counts are since start-up.
+#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize, Deserialize)]
+pub struct Status {
+    /// runs holding state
+    pub active_runs: usize,
+    /// per-run settings received and not yet used
+    pub pending_settings: usize,
+    /// requests answered with a command
+    pub served: u64,
+    /// requests refused
+    pub refusals: u64,
+    /// runs freed because their orchestrator's token went away
+    pub runs_ended: u64,
+    /// runs freed after the idle timeout
+    pub runs_expired: u64,
+    /// per-run settings dropped unused after the idle timeout
+    pub settings_expired: u64,
+    /// worker threads
+    pub workers: usize,
+}
+
+impl Status {
+    fn add(&mut self, other: &Status) {
+        self.active_runs += other.active_runs;
+        self.served += other.served;
+        self.refusals += other.refusals;
+        self.runs_ended += other.runs_ended;
+        self.runs_expired += other.runs_expired;
+        self.settings_expired += other.settings_expired;
     }
 }
 
@@ -297,6 +390,12 @@ pub struct Service {
     pub refusals: u64,
     /// requests answered so far
     pub served: u64,
+    /// runs freed because their orchestrator went away
+    runs_ended: u64,
+    /// runs freed after the idle timeout
+    runs_expired: u64,
+    /// per-run settings dropped unused by this service's [`Service::expire`]
+    settings_expired: u64,
 }
 
 /// What to send back for one request.
@@ -354,7 +453,27 @@ impl Service {
             limits: Limits::default(),
             refusals: 0,
             served: 0,
+            runs_ended: 0,
+            runs_expired: 0,
+            settings_expired: 0,
         })
+    }
+
+    /// Another service with the same settings, policy and limits, sharing this one's per-run
+    /// settings store and none of its runs: one more worker's shard.
+    pub fn shard(&self) -> Self {
+        Self {
+            settings: self.settings.clone(),
+            kind: self.kind,
+            runs: HashMap::new(),
+            pending: self.pending.clone(),
+            limits: self.limits,
+            refusals: 0,
+            served: 0,
+            runs_ended: 0,
+            runs_expired: 0,
+            settings_expired: 0,
+        }
     }
 
     /// The same service with other limits.
@@ -378,14 +497,56 @@ impl Service {
         self.runs.get(run).map(|r| r.refusals)
     }
 
-    /// Frees every run whose last request is older than the idle timeout at `now`; returns how many.
-    /// A later request of a freed run with `seq > 0` is refused as not started.
-    pub fn expire_idle(&mut self, now: Instant) -> usize {
-        let timeout = self.limits.idle_timeout;
-        let before = self.runs.len();
-        self.runs
-            .retain(|_, run| now.saturating_duration_since(run.last_request) <= timeout);
-        before - self.runs.len()
+    /// Notes that the orchestrator of `run` went away (its liveliness token was withdrawn) at `now`:
+    /// [`Service::expire`] frees the run once it has been quiet for the end grace.
+    pub fn run_ended(&mut self, run: &str, now: Instant) {
+        if let Some(run) = self.runs.get_mut(run) {
+            run.ended_at = Some(now);
+        }
+    }
+
+    /// Frees, at `now`, every run whose orchestrator went away and that has been quiet for the end
+    /// grace since, every run whose last request is older than the idle timeout, and the per-run
+    /// settings unused for longer than the idle timeout. A later request of a freed run with
+    /// `seq > 0` is refused as not started.
+    pub fn expire(&mut self, now: Instant) -> Freed {
+        let Limits {
+            idle_timeout,
+            end_grace,
+            ..
+        } = self.limits;
+        let mut freed = Freed::default();
+        self.runs.retain(|_, run| {
+            let quiet = now.saturating_duration_since(run.last_request);
+            if run.ended_at.is_some() && quiet >= end_grace {
+                freed.ended += 1;
+                false
+            } else if quiet > idle_timeout {
+                freed.idle += 1;
+                false
+            } else {
+                true
+            }
+        });
+        freed.settings = self.pending.expire(now, idle_timeout);
+        self.runs_ended += freed.ended as u64;
+        self.runs_expired += freed.idle as u64;
+        self.settings_expired += freed.settings as u64;
+        freed
+    }
+
+    /// This service's counts (pending settings: the shared store's size).
+    pub fn status(&self) -> Status {
+        Status {
+            active_runs: self.runs.len(),
+            pending_settings: self.pending.len(),
+            served: self.served,
+            refusals: self.refusals,
+            runs_ended: self.runs_ended,
+            runs_expired: self.runs_expired,
+            settings_expired: self.settings_expired,
+            workers: 1,
+        }
     }
 
     /// The per-run settings store, for the settings queryable.
@@ -449,6 +610,7 @@ impl Service {
                 if let Some(run) = run {
                     run.refusals += 1;
                     run.last_request = now;
+                    run.ended_at = None;
                 }
                 answer
             }
@@ -462,6 +624,7 @@ impl Service {
                 self.served += 1;
                 let refusals = run.map_or(0, |r| {
                     r.last_request = now;
+                    r.ended_at = None;
                     r.refusals
                 });
                 Answer::Reply {
@@ -519,6 +682,7 @@ impl Service {
                             last_t: request.t,
                             refusals,
                             last_request: now,
+                            ended_at: None,
                         },
                     );
                 }
@@ -715,7 +879,8 @@ fn publish(session: &Session, p: Publication) -> Result<()> {
     Ok(())
 }
 
-fn answer(publisher: &Publisher, query: &Query, answer: Answer) -> Result<()> {
+/// Sends the reply (and hands its publications to `publisher`), or the refusal.
+fn answer(publisher: Option<&Publisher>, query: &Query, answer: Answer) -> Result<()> {
     match answer {
         Answer::Reply {
             run,
@@ -730,13 +895,15 @@ fn answer(publisher: &Publisher, query: &Query, answer: Answer) -> Result<()> {
                 .encoding(encoding.mime())
                 .wait()
                 .map_err(|e| anyhow!("reply: {e}"))?;
-            publisher.send(Publication {
-                run,
-                reply,
-                request,
-                encoding,
-                refusals,
-            });
+            if let Some(publisher) = publisher {
+                publisher.send(Publication {
+                    run,
+                    reply,
+                    request,
+                    encoding,
+                    refusals,
+                });
+            }
         }
         Answer::Refuse { error, encoding } => {
             let bytes = codec::encode(&error.error.reply(error.seq), encoding)
@@ -751,34 +918,92 @@ fn answer(publisher: &Publisher, query: &Query, answer: Answer) -> Result<()> {
     Ok(())
 }
 
-/// How often the serve loop wakes to check `stop` and free idle runs.
+/// How often a worker wakes to check `stop` and free runs.
 const SWEEP_PERIOD: Duration = Duration::from_millis(100);
 
-/// Serves until `stop` is set. `run` limits the service to one run id; None serves them all.
-pub fn serve(
-    session: &Session,
-    service: &mut Service,
-    run: Option<&str>,
-    stop: Arc<AtomicBool>,
-) -> Result<()> {
-    serve_scope(session, service, run.map_or(Scope::All, Scope::Run), stop)
+/// Requests queued per worker beyond which new ones are refused at once. A lockstep run has one
+/// request outstanding, so only a flood reaches it; the bound keeps the flood from growing memory.
+const QUEUE_DEPTH: usize = 4096;
+
+/// What a worker is handed, in the order in which the session received it.
+enum Event {
+    /// a step request
+    Request(Query),
+    /// the orchestrator token of this run went away
+    Ended(String),
 }
 
-/// Serves the runs of `scope` until `stop` is set: the step queryable, the liveliness token, and the
-/// per-run settings queryable `vsj/{run}/controller/settings` (replies `ok`, or `reply_err` with the reason).
+/// The worker of `run` among `workers`: FNV-1a of the id, so that a run always lands on the same
+/// worker, in every process.
+fn worker_of(run: &str, workers: usize) -> usize {
+    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
+    for byte in run.bytes() {
+        hash ^= u64::from(byte);
+        hash = hash.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    (hash % workers.max(1) as u64) as usize
+}
+
+fn lock(shard: &Mutex<Service>) -> std::sync::MutexGuard<'_, Service> {
+    shard.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Serves on one worker until `stop` is set. `run` limits the service to one run id; None serves them all.
+pub fn serve(
+    session: &Session,
+    service: Service,
+    run: Option<&str>,
+    stop: Arc<AtomicBool>,
+) -> Result<Status> {
+    serve_scope(
+        session,
+        service,
+        1,
+        run.map_or(Scope::All, Scope::Run),
+        stop,
+    )
+}
+
+/// Serves the runs of `scope` on `workers` threads until `stop` is set, and returns the final
+/// counts. It declares:
+/// - the step queryable, and the liveliness token `vsj/{scope}/controller/alive`;
+/// - the per-run settings queryable `vsj/{run}/controller/settings` (replies `ok`, or `reply_err`
+///   with the reason);
+/// - a liveliness subscriber on `vsj/{scope}/orchestrator/alive`: a withdrawn token ends its run;
+/// - the status queryable [`keys::SERVICE_STATUS`], answering [`Status`] as JSON.
+///
+/// `service` is the first worker's shard; the others are [`Service::shard`]s of it.
 pub fn serve_scope(
     session: &Session,
-    service: &mut Service,
+    service: Service,
+    workers: usize,
     scope: Scope,
     stop: Arc<AtomicBool>,
-) -> Result<()> {
+) -> Result<Status> {
+    let workers = workers.max(1);
     let chunk = scope.chunk();
     let step_key = format!("vsj/{chunk}/controller/step");
     let alive_key = keys::alive(&chunk);
     let settings_key = format!("vsj/{chunk}/controller/settings");
+    let orchestrators_key = keys::orchestrator_alive(&chunk);
     let pending = service.pending();
     let default_kind = service.kind();
-    // A callback: settings arrive while the step loop may be busy with another run.
+    let others: Vec<Service> = (1..workers).map(|_| service.shard()).collect();
+    let shards: Arc<Vec<Mutex<Service>>> = Arc::new(
+        std::iter::once(service)
+            .chain(others)
+            .map(Mutex::new)
+            .collect(),
+    );
+    // refused because a worker's queue was full: no shard saw them
+    let overloaded = Arc::new(AtomicU64::new(0));
+    let (queues, inboxes): (Vec<_>, Vec<_>) = (0..workers)
+        .map(|_| std::sync::mpsc::sync_channel::<Event>(QUEUE_DEPTH))
+        .unzip();
+    let queues = Arc::new(queues);
+
+    // Callbacks: settings arrive while the workers may be busy.
+    let settings_pending = pending.clone();
     let _settings = session
         .declare_queryable(&settings_key)
         .callback(move |query| {
@@ -788,7 +1013,7 @@ pub fn serve_scope(
                 .map(|p| String::from_utf8_lossy(&p.to_bytes()).into_owned())
                 .unwrap_or_default();
             let outcome = match keys::run_of(&key) {
-                Some(run) => pending.configure(run, &text, default_kind),
+                Some(run) => settings_pending.configure(run, &text, default_kind),
                 None => Err(anyhow!("key {key} names no run")),
             };
             let sent = match outcome {
@@ -801,41 +1026,141 @@ pub fn serve_scope(
         })
         .wait()
         .map_err(|e| anyhow!("declaring {settings_key}: {e}"))?;
-    let queryable = session
+    let (status_shards, status_pending, status_overloaded) =
+        (shards.clone(), pending.clone(), overloaded.clone());
+    let status_scope = chunk.clone();
+    let _status = session
+        .declare_queryable(keys::SERVICE_STATUS)
+        .callback(move |query| {
+            let status = total_status(&status_shards, &status_pending, &status_overloaded);
+            let mut json = serde_json::to_value(&status).unwrap_or_default();
+            json["scope"] = serde_json::Value::String(status_scope.clone());
+            let sent = query
+                .reply(keys::SERVICE_STATUS, json.to_string())
+                .encoding(Encoding::Json.mime())
+                .wait();
+            if let Err(e) = sent {
+                eprintln!(
+                    "controller-svc: could not answer on {}: {e}",
+                    keys::SERVICE_STATUS
+                );
+            }
+        })
+        .wait()
+        .map_err(|e| anyhow!("declaring {}: {e}", keys::SERVICE_STATUS))?;
+    // One ordered stream per worker: the step queries and the token withdrawals of its runs, as the
+    // session received them.
+    let step_queues = queues.clone();
+    let step_overloaded = overloaded.clone();
+    let _queryable = session
         .declare_queryable(&step_key)
+        .callback(move |query| {
+            let run = keys::run_of(query.key_expr().as_str()).unwrap_or_default();
+            let queue = &step_queues[worker_of(run, step_queues.len())];
+            match queue.try_send(Event::Request(query)) {
+                Ok(()) => {}
+                Err(std::sync::mpsc::TrySendError::Full(Event::Request(query))) => {
+                    step_overloaded.fetch_add(1, Ordering::Relaxed);
+                    let encoding = query
+                        .encoding()
+                        .map_or(Encoding::Bincode, |e| Encoding::from_mime(&e.to_string()));
+                    let refusal = Answer::Refuse {
+                        error: ErrorReplyOut {
+                            seq: 0,
+                            error: WireError::new(
+                                ErrorCode::Internal,
+                                format!("the service is overloaded: {QUEUE_DEPTH} requests wait on this run's worker"),
+                            ),
+                        },
+                        encoding,
+                    };
+                    if let Err(e) = answer(None, &query, refusal) {
+                        eprintln!("controller-svc: could not refuse: {e:#}");
+                    }
+                }
+                // Stopping: dropping the query finalises it without a reply.
+                Err(_) => {}
+            }
+        })
         .wait()
         .map_err(|e| anyhow!("declaring {step_key}: {e}"))?;
+    let ended_queues = queues.clone();
+    let _orchestrators = session
+        .liveliness()
+        .declare_subscriber(&orchestrators_key)
+        .callback(move |sample| {
+            if sample.kind() != SampleKind::Delete {
+                return;
+            }
+            if let Some(run) = keys::run_of(sample.key_expr().as_str()) {
+                // A full queue loses the notice; the idle timeout still frees the run.
+                let queue = &ended_queues[worker_of(run, ended_queues.len())];
+                let _ = queue.try_send(Event::Ended(run.to_string()));
+            }
+        })
+        .wait()
+        .map_err(|e| anyhow!("watching {orchestrators_key}: {e}"))?;
     let _token = session
         .liveliness()
         .declare_token(&alive_key)
         .wait()
         .map_err(|e| anyhow!("declaring {alive_key}: {e}"))?;
-    eprintln!("controller-svc: serving {step_key}");
+    eprintln!("controller-svc: serving {step_key} on {workers} worker(s)");
+    std::thread::scope(|scope| {
+        for (shard, inbox) in shards.iter().zip(inboxes) {
+            let stop = &stop;
+            scope.spawn(move || work(session, shard, inbox, stop));
+        }
+    });
+    Ok(total_status(&shards, &pending, &overloaded))
+}
+
+/// One worker: its runs' requests and end notices, in order, and the periodic freeing of its runs.
+fn work(
+    session: &Session,
+    shard: &Mutex<Service>,
+    inbox: std::sync::mpsc::Receiver<Event>,
+    stop: &AtomicBool,
+) {
     let publisher = Publisher::start(session);
     let mut last_sweep = Instant::now();
     while !stop.load(Ordering::Relaxed) {
-        // Freeing idle runs on every tick, not only when requests come, bounds memory on a quiet bus.
+        let event = match inbox.recv_timeout(SWEEP_PERIOD) {
+            Ok(event) => Some(event),
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => None,
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
+        };
+        // Freeing on every tick, not only when requests come, bounds memory on a quiet bus.
         if last_sweep.elapsed() >= SWEEP_PERIOD {
             last_sweep = Instant::now();
-            let freed = service.expire_idle(last_sweep);
-            if freed > 0 {
-                eprintln!("controller-svc: freed {freed} idle run(s)");
+            let freed = lock(shard).expire(last_sweep);
+            if freed != Freed::default() {
+                eprintln!(
+                    "controller-svc: freed {} run(s) whose orchestrator left, {} idle run(s), {} unused per-run settings",
+                    freed.ended, freed.idle, freed.settings
+                );
             }
         }
-        let query = match queryable.recv_timeout(SWEEP_PERIOD) {
-            Ok(Some(q)) => q,
-            Ok(None) => continue,
-            Err(e) => return Err(anyhow!("queryable closed: {e}")),
-        };
-        let key = query.key_expr().as_str().to_string();
-        let encoding = query
-            .encoding()
-            .map_or(Encoding::Bincode, |e| Encoding::from_mime(&e.to_string()));
-        let payload = query
-            .payload()
-            .map(|p| p.to_bytes().into_owned())
-            .unwrap_or_default();
-        let result = match keys::run_of(&key) {
+        match event {
+            Some(Event::Request(query)) => serve_query(shard, &publisher, &query),
+            Some(Event::Ended(run)) => lock(shard).run_ended(&run, Instant::now()),
+            None => {}
+        }
+    }
+}
+
+fn serve_query(shard: &Mutex<Service>, publisher: &Publisher, query: &Query) {
+    let key = query.key_expr().as_str().to_string();
+    let encoding = query
+        .encoding()
+        .map_or(Encoding::Bincode, |e| Encoding::from_mime(&e.to_string()));
+    let payload = query
+        .payload()
+        .map(|p| p.to_bytes().into_owned())
+        .unwrap_or_default();
+    let result = {
+        let mut service = lock(shard);
+        match keys::run_of(&key) {
             Some(key_run) => service.handle(key_run, &payload, encoding),
             None => {
                 service.refusals += 1;
@@ -847,16 +1172,27 @@ pub fn serve_scope(
                     encoding,
                 }
             }
-        };
-        if let Err(e) = answer(&publisher, &query, result) {
-            eprintln!("controller-svc: could not answer on {key}: {e:#}");
         }
+    };
+    if let Err(e) = answer(Some(publisher), query, result) {
+        eprintln!("controller-svc: could not answer on {key}: {e:#}");
     }
-    eprintln!(
-        "controller-svc: stopping ({} requests served, {} refused)",
-        service.served, service.refusals
-    );
-    Ok(())
+}
+
+/// The counts of every shard, the shared settings store, and the overload refusals.
+fn total_status(
+    shards: &[Mutex<Service>],
+    pending: &PendingSettings,
+    overloaded: &AtomicU64,
+) -> Status {
+    let mut total = Status::default();
+    for shard in shards {
+        total.add(&lock(shard).status());
+    }
+    total.pending_settings = pending.len();
+    total.refusals += overloaded.load(Ordering::Relaxed);
+    total.workers = shards.len();
+    total
 }
 
 /// A raw responder for benchmarks: answers every query on `vsj/*/controller/step` with
@@ -1092,11 +1428,11 @@ mod tests {
         let later = t0 + Duration::from_secs(50);
         assert!(outcome(send(&mut service, &request("busy", 7, 0.01, 2), later)).is_err());
         assert_eq!(
-            service.expire_idle(t0 + Duration::from_secs(60)),
+            service.expire(t0 + Duration::from_secs(60)).idle,
             0,
             "not past the timeout"
         );
-        assert_eq!(service.expire_idle(t0 + Duration::from_secs(61)), 1);
+        assert_eq!(service.expire(t0 + Duration::from_secs(61)).idle, 1);
         assert_eq!(service.active_runs(), 1);
         assert_eq!(service.run_refusals("idle"), None);
         let (code, message) = outcome(send(
@@ -1124,7 +1460,7 @@ mod tests {
             Ok((0, 0)),
             "a freed run starts afresh, its count with it"
         );
-        assert_eq!(service.expire_idle(t0 + Duration::from_secs(200)), 2);
+        assert_eq!(service.expire(t0 + Duration::from_secs(200)).idle, 2);
         assert_eq!(service.active_runs(), 0);
     }
 

@@ -9,6 +9,7 @@ pub mod app;
 pub mod bench;
 pub mod fmu;
 pub mod link;
+pub mod load;
 pub mod lockstep;
 pub mod metrics;
 pub mod monitor;

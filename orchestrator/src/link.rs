@@ -48,6 +48,9 @@ pub struct Controller {
     liveliness: Subscriber<FifoChannelHandler<Sample>>,
     encoding: Encoding,
     timeout: Duration,
+    /// `vsj/{run}/orchestrator/alive` while this run goes on: the controller frees the run's state
+    /// when it goes away (dropped with the Controller, or with the session)
+    _presence: zenoh::liveliness::LivelinessToken,
 }
 
 impl Controller {
@@ -60,6 +63,11 @@ impl Controller {
         wait: Duration,
     ) -> Result<Self> {
         keys::validate_run(run).map_err(|e| anyhow!(e))?;
+        let presence = session
+            .liveliness()
+            .declare_token(keys::orchestrator_alive(run))
+            .wait()
+            .map_err(|e| anyhow!("declaring {}: {e}", keys::orchestrator_alive(run)))?;
         let liveliness = session
             .liveliness()
             .declare_subscriber(keys::alive(run))
@@ -111,6 +119,7 @@ impl Controller {
             liveliness,
             encoding,
             timeout,
+            _presence: presence,
         })
     }
 

@@ -26,6 +26,7 @@ use crate::link::{self, Controller};
 use crate::lockstep::{self, Wiring};
 use crate::metrics::{self, Metrics};
 use crate::process::{spawn_controller_with, ChildGuard};
+use crate::record::Trajectory;
 use crate::scenario::{ParameterValue, Scenario};
 use anyhow::{anyhow, bail, Context, Result};
 use rand::{Rng, SeedableRng};
@@ -318,8 +319,9 @@ fn configured_model(scenario: &Scenario) -> Result<Params> {
     }
 }
 
-/// Sends a run's settings and waits for the controller's `ok`.
-fn configure(session: &Session, run_id: &str, text: &str, timeout: Duration) -> Result<()> {
+/// Sends a run's settings (controller::service::RunSettings) on `vsj/{run}/controller/settings` and
+/// waits for the controller's `ok`.
+pub fn configure(session: &Session, run_id: &str, text: &str, timeout: Duration) -> Result<()> {
     let key = format!("vsj/{run_id}/controller/settings");
     let replies = session
         .get(&key)
@@ -341,13 +343,14 @@ fn configure(session: &Session, run_id: &str, text: &str, timeout: Duration) -> 
     }
 }
 
-/// One case, start to end, on a shared session. The FMU is created here, in the worker's thread.
-fn run_one(
+/// One case, start to end, on a shared session, with its per-run settings if given. The FMU is
+/// created here, in the calling thread (an `fmi` instance is not `Send`).
+pub fn run_trajectory(
     scenario: &Scenario,
     session: &Session,
     run_id: &str,
-    settings: &str,
-) -> Result<Metrics> {
+    settings: Option<&str>,
+) -> Result<Trajectory> {
     let e = &scenario.experiment;
     let mut slave = Slave::open(
         &scenario.fmu.path,
@@ -364,9 +367,12 @@ fn run_one(
     };
     let timeout = Duration::from_millis(scenario.controller.timeout_ms);
     let wait = Duration::from_millis(scenario.controller.wait_ms);
+    // Held until the run ends: its orchestrator token tells the controller when to free the run.
     let controller = Controller::connect(session, run_id, encoding, timeout, wait)?;
-    configure(session, run_id, settings, timeout)?;
-    let trajectory = lockstep::run(
+    if let Some(text) = settings {
+        configure(session, run_id, text, timeout)?;
+    }
+    lockstep::run(
         scenario,
         run_id,
         &mut slave,
@@ -374,8 +380,21 @@ fn run_one(
         Some(&controller),
         |_| {},
     )
-    .map_err(|aborted| aborted.error)?;
-    Ok(metrics::of_trajectory(&trajectory, wiring.joints()))
+    .map_err(|aborted| aborted.error)
+}
+
+/// One case of the study: its trajectory's metrics.
+fn run_one(
+    scenario: &Scenario,
+    session: &Session,
+    run_id: &str,
+    settings: &str,
+) -> Result<Metrics> {
+    let trajectory = run_trajectory(scenario, session, run_id, Some(settings))?;
+    Ok(metrics::of_trajectory(
+        &trajectory,
+        scenario.connections.joints,
+    ))
 }
 
 /// The FMU start value of a swept number, typed like the FMU variable.

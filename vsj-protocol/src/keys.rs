@@ -3,6 +3,11 @@
 /// Every run's step queryable, for a controller that serves many runs.
 pub const STEP_ALL_RUNS: &str = "vsj/*/controller/step";
 
+/// The status queryable of every controller-svc: JSON with its active runs, pending settings and
+/// counters. `@service` is a verbatim chunk: no `vsj/*/...` expression matches it, and no run id can
+/// be it (see [`validate_run`]).
+pub const SERVICE_STATUS: &str = "vsj/@service/status";
+
 /// The default run id.
 pub const DEFAULT_RUN: &str = "default";
 
@@ -10,6 +15,11 @@ pub const DEFAULT_RUN: &str = "default";
 pub fn validate_run(run: &str) -> Result<(), String> {
     if run.is_empty() {
         return Err("run id must not be empty".into());
+    }
+    if run.starts_with('@') {
+        return Err(format!(
+            "run id {run:?} starts with '@', which makes a verbatim chunk that vsj/*/... keys do not match"
+        ));
     }
     if let Some(c) = run
         .chars()
@@ -28,6 +38,12 @@ pub fn step(run: &str) -> String {
 
 pub fn alive(run: &str) -> String {
     format!("vsj/{run}/controller/alive")
+}
+
+/// The liveliness token an orchestrator holds while its run goes on (additive to SPEC §3): when it
+/// goes away, the controller frees the run's state.
+pub fn orchestrator_alive(run: &str) -> String {
+    format!("vsj/{run}/orchestrator/alive")
 }
 
 pub fn stiffness(run: &str) -> String {
@@ -57,6 +73,7 @@ mod tests {
     fn keys_follow_the_spec() {
         assert_eq!(step("r1"), "vsj/r1/controller/step");
         assert_eq!(alive("r1"), "vsj/r1/controller/alive");
+        assert_eq!(orchestrator_alive("r1"), "vsj/r1/orchestrator/alive");
         assert_eq!(stiffness("default"), "vsj/default/stiffness");
         assert_eq!(telemetry("x"), "vsj/x/telemetry");
         assert_eq!(optimizer("x"), "vsj/x/optimizer");
@@ -67,7 +84,7 @@ mod tests {
     #[test]
     fn run_ids_are_single_chunks() {
         assert!(validate_run("sweep-17").is_ok());
-        for bad in ["", "a/b", "*", "a$b", "a b", "x?", "#"] {
+        for bad in ["", "a/b", "*", "a$b", "a b", "x?", "#", "@service", "@x"] {
             assert!(validate_run(bad).is_err(), "{bad:?}");
         }
     }
