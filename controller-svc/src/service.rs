@@ -1503,4 +1503,144 @@ mod tests {
         assert!(pending.configure("a/b", "", service.kind()).is_err());
         assert_eq!(start(&mut service, "a").k_cmd, vec![3000.0; 2]);
     }
+
+    /// A request of a run at rest at joint angles `q` (springs relaxed: theta_d = N q).
+    fn at_rest(run: &str, seq: u64, q: &[f64]) -> StepRequest {
+        let mut r = request(run, seq, seq as f64 * 0.01, q.len());
+        r.state.q = q.to_vec();
+        r.state.theta_d = q.iter().map(|q| 100.0 * q).collect();
+        r
+    }
+
+    fn tau_d(answer: Answer) -> Vec<f64> {
+        match answer {
+            Answer::Reply { reply, .. } => reply.tau_d,
+            Answer::Refuse { error, .. } => panic!("refused: {}", error.error),
+        }
+    }
+
+    #[test]
+    fn a_run_served_with_another_runs_state_answers_otherwise() {
+        // What the load test's comparison with solo runs relies on: runs that differ only in their
+        // first joint angles get different commands once one is served with the other's state.
+        let now = Instant::now();
+        let (qa, qb) = ([0.0, 0.0], [0.1, 0.0]);
+        let mut alone = service();
+        tau_d(send(&mut alone, &at_rest("a", 0, &qa), now));
+        let a_alone = tau_d(send(&mut alone, &at_rest("a", 1, &qa), now));
+
+        // Interleaved with b, a answers as alone...
+        let mut both = service();
+        tau_d(send(&mut both, &at_rest("a", 0, &qa), now));
+        tau_d(send(&mut both, &at_rest("b", 0, &qb), now));
+        assert_eq!(tau_d(send(&mut both, &at_rest("a", 1, &qa), now)), a_alone);
+        tau_d(send(&mut both, &at_rest("b", 1, &qb), now));
+
+        // ...but with the two runs' states swapped, it does not.
+        let mut swapped = service();
+        tau_d(send(&mut swapped, &at_rest("a", 0, &qa), now));
+        tau_d(send(&mut swapped, &at_rest("b", 0, &qb), now));
+        let a = swapped.runs.remove("a").unwrap();
+        let b = swapped.runs.remove("b").unwrap();
+        swapped.runs.insert("a".into(), b);
+        swapped.runs.insert("b".into(), a);
+        let crossed = tau_d(send(&mut swapped, &at_rest("a", 1, &qa), now));
+        assert_ne!(
+            crossed.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+            a_alone.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+            "a swapped state went unnoticed: {crossed:?}"
+        );
+    }
+
+    #[test]
+    fn a_run_whose_orchestrator_left_is_freed_after_the_grace_unless_it_goes_on() {
+        let mut service = service();
+        let grace = service.limits().end_grace;
+        let t0 = Instant::now();
+        for run in ["ended", "other", "restarted"] {
+            assert!(outcome(send(&mut service, &request(run, 0, 0.0, 2), t0)).is_ok());
+        }
+        service.run_ended("ended", t0);
+        service.run_ended("never-started", t0);
+        // The same id started again by another session, whose token withdrawal came late.
+        service.run_ended("restarted", t0);
+        let step = t0 + Duration::from_millis(10);
+        assert!(outcome(send(&mut service, &request("restarted", 1, 0.01, 2), step)).is_ok());
+
+        let just_before = t0 + grace - Duration::from_millis(1);
+        assert_eq!(service.expire(just_before), Freed::default());
+        assert_eq!(
+            service.expire(t0 + grace),
+            Freed {
+                ended: 1,
+                ..Freed::default()
+            }
+        );
+        assert_eq!(service.run_refusals("ended"), None);
+        let later = t0 + 10 * grace;
+        assert_eq!(service.expire(later), Freed::default(), "the others go on");
+        assert_eq!(service.active_runs(), 2);
+        let status = service.status();
+        assert_eq!((status.runs_ended, status.runs_expired), (1, 0));
+        assert_eq!(status.active_runs, 2);
+        // A freed run must start again.
+        let (code, _) = outcome(send(&mut service, &request("ended", 1, 0.01, 2), later))
+            .expect_err("a freed run was continued");
+        assert_eq!(code, ErrorCode::Sequence);
+    }
+
+    #[test]
+    fn unused_per_run_settings_expire_with_the_idle_timeout() {
+        let mut service = service();
+        let pending = service.pending();
+        let t0 = Instant::now();
+        let fixed = "policy = \"fixed\"\n[fixed]\nmode = \"direct\"\nstiffness = 1234.0\n";
+        pending
+            .configure_at("late", fixed, service.kind(), t0)
+            .unwrap();
+        pending
+            .configure_at("used", fixed, service.kind(), t0)
+            .unwrap();
+        assert_eq!(service.status().pending_settings, 2);
+        assert_eq!(start(&mut service, "used").k_cmd, vec![1234.0; 2]);
+        assert_eq!(pending.len(), 1);
+        let timeout = service.limits().idle_timeout;
+        assert_eq!(service.expire(t0 + timeout).settings, 0);
+        assert_eq!(
+            service
+                .expire(t0 + timeout + Duration::from_secs(1))
+                .settings,
+            1
+        );
+        assert!(pending.is_empty());
+        assert_eq!(service.status().settings_expired, 1);
+        assert_eq!(
+            start(&mut service, "late").k_cmd,
+            vec![3000.0; 2],
+            "expired settings no longer apply"
+        );
+    }
+
+    #[test]
+    fn shards_share_the_settings_store_and_nothing_else() {
+        let first = service();
+        let mut second = first.shard();
+        let fixed = "policy = \"fixed\"\n[fixed]\nmode = \"direct\"\nstiffness = 1234.0\n";
+        first.pending().configure("b", fixed, first.kind()).unwrap();
+        assert_eq!(start(&mut second, "b").k_cmd, vec![1234.0; 2]);
+        assert_eq!(first.active_runs(), 0);
+        assert_eq!(second.active_runs(), 1);
+        assert!(first.pending().is_empty());
+    }
+
+    #[test]
+    fn a_run_always_lands_on_the_same_worker_and_runs_spread_over_them() {
+        assert_eq!(worker_of("a-0", 1), 0);
+        assert_eq!(worker_of("a-17", 4), worker_of("a-17", 4));
+        let mut per_worker = [0usize; 2];
+        for i in 0..100 {
+            per_worker[worker_of(&format!("a-{i}"), 2)] += 1;
+        }
+        assert!(per_worker.iter().all(|&n| n >= 30), "{per_worker:?}");
+    }
 }

@@ -53,8 +53,11 @@ fn scenario_text(i: usize) -> String {
     )
 }
 
-/// Run i: every tenth one fixed stiffness (each its own stiffness), the others soft-grasp with seed i.
+/// Run i: every tenth one fixed stiffness (each its own stiffness), the others soft-grasp with seed i
+/// and 3 generations per control step (the default; `VSJ_LOAD_GENERATIONS` sets more, to load the
+/// controller more than the orchestrator side).
 fn settings(i: usize) -> String {
+    let generations = std::env::var("VSJ_LOAD_GENERATIONS").unwrap_or_else(|_| "3".into());
     if i % 10 == 9 {
         format!(
             "policy = \"fixed\"\n[fixed]\nmode = \"direct\"\nstiffness = {:?}\n",
@@ -62,7 +65,7 @@ fn settings(i: usize) -> String {
         )
     } else {
         format!(
-            "policy = \"soft-grasp\"\n[soft_grasp]\nmode = \"direct\"\n[soft_grasp.optimizer]\ngenerations = 3\nseed = {i}\n"
+            "policy = \"soft-grasp\"\n[soft_grasp]\nmode = \"direct\"\n[soft_grasp.optimizer]\ngenerations = {generations}\nseed = {i}\n"
         )
     }
 }
@@ -145,6 +148,16 @@ fn rss_kib(pid: u32) -> u64 {
         .expect("VmRSS in /proc/PID/status")
 }
 
+/// CPU time used so far by process `pid` (user + system), s.
+fn cpu_s(pid: u32) -> f64 {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap();
+    // The fields after the command name, which is in parentheses and may hold spaces.
+    let fields: Vec<&str> = stat[stat.rfind(')').unwrap() + 2..].split(' ').collect();
+    let ticks: f64 = fields[11].parse::<f64>().unwrap() + fields[12].parse::<f64>().unwrap();
+    // USER_HZ is 100 on Linux.
+    ticks / 100.0
+}
+
 fn trajectories(wave: &Wave, what: &str) -> Vec<orchestrator::record::Trajectory> {
     let failed: Vec<&String> = wave
         .trajectories
@@ -210,7 +223,10 @@ fn a_hundred_concurrent_runs_match_their_solo_runs_and_leave_nothing_behind() {
     let before = status(&session);
     let rss_start = rss_kib(pid);
 
+    let (service_cpu_start, own_cpu_start) = (cpu_s(pid), cpu_s(std::process::id()));
     let first = load::wave(&session, &runs("a"), RUNS);
+    let service_cpu = cpu_s(pid) - service_cpu_start;
+    let own_cpu = cpu_s(std::process::id()) - own_cpu_start;
     assert_same_as_solo(&first, &solo, "wave 1");
     let drain_started = Instant::now();
     let after_first = wait_drained(&session, Duration::from_secs(10));
@@ -241,6 +257,7 @@ fn a_hundred_concurrent_runs_match_their_solo_runs_and_leave_nothing_behind() {
          | concurrent, wave 1 | {w1_sps:.0} steps/s ({w1_s:.2} s) |\n\
          | concurrent, wave 2 | {w2_sps:.0} steps/s ({w2_s:.2} s) |\n\
          | concurrent / solo (wave 1) | {ratio:.2}x |\n\
+         | CPU time in wave 1: controller-svc, orchestrator side (this test) | {service_cpu:.2} s, {own_cpu:.2} s |\n\
          | active runs after each wave | 0, {drain_first_s:.2} s after wave 1 ended |\n\
          | controller RSS: start, after wave 1, after wave 2 | {rss_start} KiB, {rss_first} KiB, {rss_second} KiB |\n\
          | RSS growth from wave 1 to wave 2 | {growth} KiB (bound {RSS_GROWTH_BOUND_KIB} KiB) |\n\

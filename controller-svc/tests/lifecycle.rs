@@ -1,0 +1,182 @@
+//! A run's state over its life, through the built binary and real Zenoh on loopback: freed when its
+//! orchestrator's token goes away, or after the idle timeout without one; unused per-run settings
+//! expire; `vsj/@service/status` tells. Every process started here is stopped by its PID.
+
+use controller::service::Status;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+use vsj_protocol::codec::{self, Encoding};
+use vsj_protocol::{keys, PlantState, StepReply, StepRequest, VERSION};
+use zenoh::Wait;
+
+struct Proc(Child);
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// controller-svc on a free loopback port with `args`, and a client session connected to it.
+fn start(args: &[&str]) -> (Proc, zenoh::Session) {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let proc = Proc(
+        Command::new(env!("CARGO_BIN_EXE_controller-svc"))
+            .args(["--listen", &endpoint])
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(Instant::now() < deadline, "controller-svc did not listen");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let config = controller::service::zenoh_config(&[], &[endpoint], None).unwrap();
+    (proc, zenoh::open(config).wait().unwrap())
+}
+
+/// The status, once the queryable is up (bounded wait).
+fn status(session: &zenoh::Session) -> Status {
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        let replies = session
+            .get(keys::SERVICE_STATUS)
+            .timeout(Duration::from_secs(1))
+            .wait()
+            .unwrap();
+        if let Ok(reply) = replies.recv() {
+            let sample = reply.result().expect("status refused");
+            assert_eq!(sample.encoding().to_string(), "application/json");
+            return serde_json::from_slice(&sample.payload().to_bytes()).unwrap();
+        }
+        assert!(Instant::now() < deadline, "no status reply");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Polls the status until `done` holds; panics with the last status after `limit`.
+fn wait_for(session: &zenoh::Session, limit: Duration, done: impl Fn(&Status) -> bool) -> Status {
+    let deadline = Instant::now() + limit;
+    loop {
+        let now = status(session);
+        if done(&now) {
+            return now;
+        }
+        assert!(Instant::now() < deadline, "still {now:?} after {limit:?}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Sends one step of `run` and returns its reply.
+fn step(session: &zenoh::Session, run: &str, seq: u64) -> StepReply {
+    let request = StepRequest {
+        version: VERSION,
+        run: run.into(),
+        seq,
+        t: seq as f64 * 0.01,
+        dt: 0.01,
+        contact: false,
+        state: PlantState::zeros(2),
+    };
+    let replies = session
+        .get(keys::step(run))
+        .payload(codec::encode(&request, Encoding::Bincode).unwrap())
+        .encoding(Encoding::Bincode.mime())
+        .timeout(Duration::from_secs(2))
+        .wait()
+        .unwrap();
+    let reply = replies.recv().expect("no reply");
+    let sample = reply.result().expect("refused");
+    codec::decode(&sample.payload().to_bytes(), Encoding::Bincode).unwrap()
+}
+
+fn configure(session: &zenoh::Session, run: &str, text: &str) -> Result<(), String> {
+    let replies = session
+        .get(format!("vsj/{run}/controller/settings"))
+        .payload(text.to_string())
+        .timeout(Duration::from_secs(2))
+        .wait()
+        .unwrap();
+    let reply = replies.recv().expect("no reply to the settings");
+    reply
+        .result()
+        .map(|_| ())
+        .map_err(|e| String::from_utf8_lossy(&e.payload().to_bytes()).into_owned())
+}
+
+#[test]
+fn a_run_is_freed_when_its_orchestrator_token_goes_away() {
+    // The idle timeout is far away: only the token can free the run within the test's wait.
+    let (_svc, session) = start(&["--policy", "fixed", "--workers", "3"]);
+    let initial = status(&session);
+    assert_eq!(initial.workers, 3);
+    assert_eq!((initial.active_runs, initial.served), (0, 0));
+
+    let token = session
+        .liveliness()
+        .declare_token(keys::orchestrator_alive("tok"))
+        .wait()
+        .unwrap();
+    for seq in 0..3 {
+        assert_eq!(step(&session, "tok", seq).seq, seq);
+    }
+    // Another run, without a token, stays.
+    step(&session, "untokened", 0);
+    let running = status(&session);
+    assert_eq!((running.active_runs, running.served), (2, 4));
+    token.undeclare().wait().unwrap();
+    let after = wait_for(&session, Duration::from_secs(5), |s| s.active_runs == 1);
+    assert_eq!((after.runs_ended, after.runs_expired), (1, 0));
+    // The freed run starts again from seq 0, and the service goes on.
+    assert_eq!(step(&session, "tok", 0).seq, 0);
+    assert_eq!(status(&session).active_runs, 2);
+}
+
+#[test]
+fn without_a_token_runs_and_unused_settings_expire_after_the_idle_timeout() {
+    let (_svc, session) = start(&["--policy", "fixed", "--idle-timeout-s", "0.5"]);
+    step(&session, "quiet", 0);
+    let fixed = "policy = \"fixed\"\n[fixed]\nmode = \"direct\"\nstiffness = 1234.0\n";
+    configure(&session, "never", fixed).unwrap();
+    let held = status(&session);
+    assert_eq!((held.active_runs, held.pending_settings), (1, 1));
+    let after = wait_for(&session, Duration::from_secs(5), |s| {
+        s.active_runs == 0 && s.pending_settings == 0
+    });
+    assert_eq!((after.runs_expired, after.settings_expired), (1, 1));
+    assert_eq!(after.runs_ended, 0);
+    // Settings used in time still apply.
+    configure(&session, "used", fixed).unwrap();
+    assert_eq!(step(&session, "used", 0).k_cmd, vec![1234.0; 2]);
+}
+
+#[test]
+fn the_run_namespace_does_not_reach_the_status_key() {
+    let (_svc, session) = start(&["--policy", "fixed"]);
+    status(&session);
+    // `@service` is a verbatim chunk: the service's `vsj/*/...` queryables do not match it (and
+    // keys::validate_run refuses it as a run id), nor does a `vsj/*/status` query reach the status.
+    for key in [
+        "vsj/@service/controller/settings",
+        "vsj/@service/controller/step",
+        "vsj/*/status",
+    ] {
+        let replies = session
+            .get(key)
+            .timeout(Duration::from_millis(500))
+            .wait()
+            .unwrap();
+        assert!(replies.recv().is_err(), "{key} was answered");
+    }
+    assert_eq!(status(&session).served, 0);
+}
