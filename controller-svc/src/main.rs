@@ -43,9 +43,10 @@ struct Cli {
     /// (runs whose orchestrator holds vsj/{run}/orchestrator/alive are freed when it goes away)
     #[arg(long, value_name = "SECONDS", default_value_t = service::Limits::default().idle_timeout.as_secs_f64())]
     idle_timeout_s: f64,
-    /// worker threads; each run is handled by one of them, in order (default: the number of cores)
-    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1024))]
-    workers: Option<u32>,
+    /// worker threads; each run is handled by one of them, in order. On the 2-core reference host,
+    /// 2 workers served 100 concurrent runs no faster than 1 (docs/load.md), hence the default
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    workers: u32,
 }
 
 #[derive(Subcommand)]
@@ -99,10 +100,7 @@ fn serve(cli: &Cli) -> anyhow::Result<()> {
         ..service::Limits::default()
     };
     let svc = service::Service::new(settings, cli.policy)?.with_limits(limits);
-    let workers = cli.workers.map_or_else(
-        || std::thread::available_parallelism().map_or(1, |n| n.get()),
-        |n| n as usize,
-    );
+    let workers = cli.workers as usize;
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let flag = stop.clone();
     ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed))
