@@ -43,6 +43,10 @@ struct Cli {
     /// (runs whose orchestrator holds vsj/{run}/orchestrator/alive are freed when it goes away)
     #[arg(long, value_name = "SECONDS", default_value_t = service::Limits::default().idle_timeout.as_secs_f64())]
     idle_timeout_s: f64,
+    /// free a run this many seconds after its orchestrator's token (vsj/{run}/orchestrator/alive)
+    /// went away, unless a request or the token comes back first
+    #[arg(long, value_name = "SECONDS", default_value_t = service::Limits::default().end_grace.as_secs_f64())]
+    end_grace_s: f64,
     /// worker threads; each run is handled by one of them, in order. On the 2-core reference host,
     /// 2 workers served 100 concurrent runs no faster than 1 (docs/load.md), hence the default
     #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1024))]
@@ -94,10 +98,12 @@ fn serve(cli: &Cli) -> anyhow::Result<()> {
     };
     let idle_timeout = std::time::Duration::try_from_secs_f64(cli.idle_timeout_s)
         .with_context(|| format!("--idle-timeout-s {}", cli.idle_timeout_s))?;
+    let end_grace = std::time::Duration::try_from_secs_f64(cli.end_grace_s)
+        .with_context(|| format!("--end-grace-s {}", cli.end_grace_s))?;
     let limits = service::Limits {
         max_payload: cli.max_payload,
         idle_timeout,
-        ..service::Limits::default()
+        end_grace,
     };
     let svc = service::Service::new(settings, cli.policy)?.with_limits(limits);
     let workers = cli.workers as usize;

@@ -8,7 +8,8 @@
 //! Lifetime of a run's state (additive to SPEC §3):
 //! - an orchestrator may hold the liveliness token `vsj/{run}/orchestrator/alive` while its run goes on;
 //!   when the token goes away, the run's state is freed once the run has been quiet for
-//!   [`Limits::end_grace`] (so that a late withdrawal cannot free a run restarted under the same id);
+//!   [`Limits::end_grace`] and the token has not come back (so that a late withdrawal cannot free a
+//!   run restarted under the same id, nor a short link drop a run that goes on);
 //! - a run without that token (a Python orchestrator, say) is freed after [`Limits::idle_timeout`] without
 //!   requests, and so are per-run settings that no `seq == 0` ever used.
 //!
@@ -320,9 +321,10 @@ pub struct Limits {
     pub max_payload: usize,
     /// a run with no request for this long is freed, and so are per-run settings unused for this long
     pub idle_timeout: Duration,
-    /// a run whose orchestrator token went away is freed after this long without requests. It only
-    /// guards against a withdrawal that arrives after the same run id was started again, by another
-    /// session: that run's next request, a step period later, keeps it.
+    /// a run whose orchestrator token went away is freed after this long without requests, unless
+    /// the token comes back first. It guards against a withdrawal that arrives after the same run id
+    /// was started again by another session (that run's next request keeps it), and lets a run
+    /// survive a link that drops and comes back within it.
     pub end_grace: Duration,
 }
 
@@ -331,7 +333,7 @@ impl Default for Limits {
         Self {
             max_payload: 64 * 1024,
             idle_timeout: Duration::from_secs(60),
-            end_grace: Duration::from_millis(500),
+            end_grace: Duration::from_secs(2),
         }
     }
 }
@@ -502,6 +504,14 @@ impl Service {
     pub fn run_ended(&mut self, run: &str, now: Instant) {
         if let Some(run) = self.runs.get_mut(run) {
             run.ended_at = Some(now);
+        }
+    }
+
+    /// Notes that the orchestrator token of `run` is declared again (its link came back within the
+    /// end grace): the run goes on.
+    pub fn run_returned(&mut self, run: &str) {
+        if let Some(run) = self.runs.get_mut(run) {
+            run.ended_at = None;
         }
     }
 
@@ -931,6 +941,8 @@ enum Event {
     Request(Query),
     /// the orchestrator token of this run went away
     Ended(String),
+    /// the orchestrator token of this run is (again) declared, e.g. after a link came back
+    Returned(String),
 }
 
 /// The worker of `run` among `workers`: FNV-1a of the id, so that a run always lands on the same
@@ -1088,14 +1100,16 @@ pub fn serve_scope(
     let _orchestrators = session
         .liveliness()
         .declare_subscriber(&orchestrators_key)
+        // History: the tokens declared before this service came up are known, so their withdrawal is too.
+        .history(true)
         .callback(move |sample| {
-            if sample.kind() != SampleKind::Delete {
-                return;
-            }
             if let Some(run) = keys::run_of(sample.key_expr().as_str()) {
+                let event = match sample.kind() {
+                    SampleKind::Delete => Event::Ended(run.to_string()),
+                    SampleKind::Put => Event::Returned(run.to_string()),
+                };
                 // A full queue loses the notice; the idle timeout still frees the run.
-                let queue = &ended_queues[worker_of(run, ended_queues.len())];
-                let _ = queue.try_send(Event::Ended(run.to_string()));
+                let _ = ended_queues[worker_of(run, ended_queues.len())].try_send(event);
             }
         })
         .wait()
@@ -1144,6 +1158,7 @@ fn work(
         match event {
             Some(Event::Request(query)) => serve_query(shard, &publisher, &query),
             Some(Event::Ended(run)) => lock(shard).run_ended(&run, Instant::now()),
+            Some(Event::Returned(run)) => lock(shard).run_returned(&run),
             None => {}
         }
     }
@@ -1557,7 +1572,7 @@ mod tests {
         let mut service = service();
         let grace = service.limits().end_grace;
         let t0 = Instant::now();
-        for run in ["ended", "other", "restarted"] {
+        for run in ["ended", "other", "restarted", "returned"] {
             assert!(outcome(send(&mut service, &request(run, 0, 0.0, 2), t0)).is_ok());
         }
         service.run_ended("ended", t0);
@@ -1566,6 +1581,9 @@ mod tests {
         service.run_ended("restarted", t0);
         let step = t0 + Duration::from_millis(10);
         assert!(outcome(send(&mut service, &request("restarted", 1, 0.01, 2), step)).is_ok());
+        // A link that dropped and came back: the token is declared again.
+        service.run_ended("returned", t0);
+        service.run_returned("returned");
 
         let just_before = t0 + grace - Duration::from_millis(1);
         assert_eq!(service.expire(just_before), Freed::default());
@@ -1579,10 +1597,10 @@ mod tests {
         assert_eq!(service.run_refusals("ended"), None);
         let later = t0 + 10 * grace;
         assert_eq!(service.expire(later), Freed::default(), "the others go on");
-        assert_eq!(service.active_runs(), 2);
+        assert_eq!(service.active_runs(), 3);
         let status = service.status();
         assert_eq!((status.runs_ended, status.runs_expired), (1, 0));
-        assert_eq!(status.active_runs, 2);
+        assert_eq!(status.active_runs, 3);
         // A freed run must start again.
         let (code, _) = outcome(send(&mut service, &request("ended", 1, 0.01, 2), later))
             .expect_err("a freed run was continued");

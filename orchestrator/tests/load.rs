@@ -31,6 +31,9 @@ const RUNS: usize = 100;
 /// after the run; a leak of the run state itself is caught exactly by the active-run count. The growth
 /// measured between two identical waves on this host was 70 KiB to 1 MiB (allocator and Zenoh
 /// buffers).
+/// The heading from which VSJ_LOAD_REPORT's file is written by hand and kept when regenerated.
+const BY_HAND: &str = "## Measured by hand";
+
 const RSS_GROWTH_BOUND_KIB: u64 = 2048;
 
 fn scenario_text(i: usize) -> String {
@@ -233,10 +236,10 @@ fn a_hundred_concurrent_runs_match_their_solo_runs_and_leave_nothing_behind() {
 
     let (service_cpu_start, own_cpu_start) = (cpu_s(pid), cpu_s(std::process::id()));
     let first = load::wave(&session, &runs("a"), RUNS);
+    let drain_started = Instant::now();
     let service_cpu = cpu_s(pid) - service_cpu_start;
     let own_cpu = cpu_s(std::process::id()) - own_cpu_start;
     assert_same_as_solo(&first, &solo, "wave 1");
-    let drain_started = Instant::now();
     let after_first = wait_drained(&session, Duration::from_secs(10));
     let drain_first_s = drain_started.elapsed().as_secs_f64();
     let rss_first = rss_kib(pid);
@@ -273,7 +276,7 @@ fn a_hundred_concurrent_runs_match_their_solo_runs_and_leave_nothing_behind() {
          | concurrent, wave 2 | {w2_sps:.0} steps/s ({w2_s:.2} s) |\n\
          | concurrent / solo (wave 1) | {ratio:.2}x |\n\
          | CPU time in wave 1: controller-svc, orchestrator side (this test) | {service_cpu:.2} s, {own_cpu:.2} s |\n\
-         | active runs after each wave | 0, {drain_first_s:.2} s after wave 1 ended |\n\
+         | active runs after each wave (from 100) | 0, reached {drain_first_s:.2} s after wave 1 ended (end grace 2 s; idle timeout 60 s) |\n\
          | controller RSS: start, after wave 1, after wave 2 | {rss_start} KiB, {rss_first} KiB, {rss_second} KiB |\n\
          | RSS growth from wave 1 to wave 2 | {growth} KiB (bound {RSS_GROWTH_BOUND_KIB} KiB) |\n\
          | test duration | {total:.1} s |\n",
@@ -290,7 +293,14 @@ fn a_hundred_concurrent_runs_match_their_solo_runs_and_leave_nothing_behind() {
     );
     println!("{report}");
     if let Ok(path) = std::env::var("VSJ_LOAD_REPORT") {
-        std::fs::write(path, &report).unwrap();
+        // relative to the workspace root, where the command is typed
+        let path = root().join(path);
+        // Keep the hand-written part of the report, from its heading on.
+        let kept = std::fs::read_to_string(&path)
+            .ok()
+            .and_then(|old| old.find(BY_HAND).map(|at| old[at..].to_string()))
+            .unwrap_or_default();
+        std::fs::write(&path, format!("{report}\n{kept}")).unwrap();
     }
     assert!(
         growth <= RSS_GROWTH_BOUND_KIB,
