@@ -39,9 +39,18 @@ struct Cli {
     /// largest step request accepted, bytes; larger ones are refused with code `length`
     #[arg(long, value_name = "BYTES", default_value_t = service::Limits::default().max_payload)]
     max_payload: usize,
-    /// free a run's state after this many seconds without a request
+    /// free a run's state, and unused per-run settings, after this many seconds without a request
+    /// (runs whose orchestrator holds vsj/{run}/orchestrator/alive are freed when it goes away)
     #[arg(long, value_name = "SECONDS", default_value_t = service::Limits::default().idle_timeout.as_secs_f64())]
     idle_timeout_s: f64,
+    /// free a run this many seconds after its orchestrator's token (vsj/{run}/orchestrator/alive)
+    /// went away, unless a request or the token comes back first
+    #[arg(long, value_name = "SECONDS", default_value_t = service::Limits::default().end_grace.as_secs_f64())]
+    end_grace_s: f64,
+    /// worker threads; each run is handled by one of them, in order. On the 2-core reference host,
+    /// 2 workers served 100 concurrent runs no faster than 1 (docs/load.md), hence the default
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    workers: u32,
 }
 
 #[derive(Subcommand)]
@@ -89,11 +98,15 @@ fn serve(cli: &Cli) -> anyhow::Result<()> {
     };
     let idle_timeout = std::time::Duration::try_from_secs_f64(cli.idle_timeout_s)
         .with_context(|| format!("--idle-timeout-s {}", cli.idle_timeout_s))?;
+    let end_grace = std::time::Duration::try_from_secs_f64(cli.end_grace_s)
+        .with_context(|| format!("--end-grace-s {}", cli.end_grace_s))?;
     let limits = service::Limits {
         max_payload: cli.max_payload,
         idle_timeout,
+        end_grace,
     };
-    let mut svc = service::Service::new(settings, cli.policy)?.with_limits(limits);
+    let svc = service::Service::new(settings, cli.policy)?.with_limits(limits);
+    let workers = cli.workers as usize;
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let flag = stop.clone();
     ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed))
@@ -101,7 +114,11 @@ fn serve(cli: &Cli) -> anyhow::Result<()> {
     let config = service::zenoh_config(&cli.listen, &cli.connect, cli.zenoh_config.as_deref())?;
     let session = zenoh::Wait::wait(zenoh::open(config))
         .map_err(|e| anyhow::anyhow!("opening the Zenoh session: {e}"))?;
-    service::serve_scope(&session, &mut svc, scope, stop)?;
+    let status = service::serve_scope(&session, svc, workers, scope, stop)?;
+    eprintln!(
+        "controller-svc: stopping ({} requests served, {} refused, {} runs active)",
+        status.served, status.refusals, status.active_runs
+    );
     // The queryable and the token are undeclared; closing the session can wait on a stuck peer for
     // its internal timeout, so leave without it.
     std::process::exit(0)

@@ -51,6 +51,9 @@ pub struct Controller {
     timeout: Duration,
     /// whether the last liveliness event seen was a Put (a controller holds the token)
     alive: AtomicBool,
+    /// `vsj/{run}/orchestrator/alive` while this run goes on: the controller frees the run's state
+    /// when it goes away (dropped with the Controller, or with the session)
+    _presence: zenoh::liveliness::LivelinessToken,
 }
 
 impl LinkError {
@@ -76,6 +79,11 @@ impl Controller {
         wait: Duration,
     ) -> Result<Self> {
         keys::validate_run(run).map_err(|e| anyhow!(e))?;
+        let presence = session
+            .liveliness()
+            .declare_token(keys::orchestrator_alive(run))
+            .wait()
+            .map_err(|e| anyhow!("declaring {}: {e}", keys::orchestrator_alive(run)))?;
         let liveliness = session
             .liveliness()
             .declare_subscriber(keys::alive(run))
@@ -128,6 +136,7 @@ impl Controller {
             encoding,
             timeout,
             alive: AtomicBool::new(true),
+            _presence: presence,
         })
     }
 

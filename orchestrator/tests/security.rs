@@ -289,6 +289,20 @@ fn an_orchestrator_with_its_certificate_and_password_completes_a_run() {
     assert!(rows[..500]
         .iter()
         .all(|r| r[k_cmd].parse::<f64>() == Ok(3000.0)));
+    // The orchestrator's run token passed the ACL: the controller freed the run when it went
+    // away (within the 2 s end grace), not after the 60 s idle timeout.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while !secure
+        .log()
+        .contains("freed 1 run(s) whose orchestrator left")
+    {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the run was not freed when its orchestrator left: {}",
+            secure.log()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
     let log = secure.stop();
     assert!(log.contains("(500 requests served, 0 refused)"), "{log}");
 }
