@@ -304,7 +304,7 @@ fn an_orchestrator_with_its_certificate_and_password_completes_a_run() {
         std::thread::sleep(Duration::from_millis(50));
     }
     let log = secure.stop();
-    assert!(log.contains("(500 requests served, 0 refused)"), "{log}");
+    assert!(log.contains("(500 requests served, 0 refused,"), "{log}");
 }
 
 #[test]
@@ -385,7 +385,7 @@ fn an_unauthorised_query_gets_no_command_while_the_orchestrators_does() {
         "runs that published"
     );
     let log = secure.stop();
-    assert!(log.contains("(1 requests served, 0 refused)"), "{log}");
+    assert!(log.contains("(1 requests served, 0 refused,"), "{log}");
 }
 
 #[test]
