@@ -214,6 +214,15 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
             return;
         }
         inst.magic = 0;
+        // FMI 2.0 §2.1.5: freeing an instance frees all it allocated, the FMU states the
+        // master did not free included.
+        for address in std::mem::take(&mut inst.saved_states) {
+            let state = address as *mut SavedState;
+            // SAFETY: every address in the list came from Box::into_raw in `store` and is
+            // removed from it when fmi2FreeFMUstate frees it.
+            unsafe { (*state).magic = 0 };
+            drop(unsafe { Box::from_raw(state) });
+        }
         // SAFETY: `c` came from Box::into_raw in fmi2Instantiate.
         drop(unsafe { Box::from_raw(c as *mut Instance) });
     });
@@ -411,15 +420,18 @@ unsafe fn saved<'a>(state: fmi2FMUstate) -> Outcome<&'a mut SavedState> {
     Ok(s)
 }
 
-fn store(slot: &mut fmi2FMUstate, record: StateRecord) {
+/// Puts `record` into the state at `*slot`, or into a new state that `inst` owns.
+fn store(inst: &mut Instance, slot: &mut fmi2FMUstate, record: StateRecord) {
     // SAFETY: a non-null *slot is a state this FMU created (checked by its magic).
     if let Ok(existing) = unsafe { saved(*slot) } {
         existing.record = record;
     } else {
-        *slot = Box::into_raw(Box::new(SavedState {
+        let state = Box::into_raw(Box::new(SavedState {
             magic: STATE_MAGIC,
             record,
-        })) as fmi2FMUstate;
+        }));
+        inst.saved_states.push(state as usize);
+        *slot = state as fmi2FMUstate;
     }
 }
 
@@ -430,7 +442,8 @@ pub unsafe extern "C" fn fmi2GetFMUstate(
 ) -> fmi2Status {
     run(c, Call::GetFmuState, |inst| {
         let slot = out_ptr(FMUstate, "FMUstate")?;
-        store(slot, inst.record());
+        let record = inst.record();
+        store(inst, slot, record);
         Ok(())
     })
 }
@@ -448,12 +461,19 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(
     c: fmi2Component,
     FMUstate: *mut fmi2FMUstate,
 ) -> fmi2Status {
-    run(c, Call::FreeFmuState, |_| {
+    run(c, Call::FreeFmuState, |inst| {
         let slot = out_ptr(FMUstate, "FMUstate")?;
         if slot.is_null() {
             return Ok(());
         }
         let saved = unsafe { saved(*slot) }?;
+        let address = *slot as usize;
+        let Some(at) = inst.saved_states.iter().position(|&a| a == address) else {
+            return Err(Refusal::error(
+                "FMUstate belongs to another instance: free it with the instance that made it",
+            ));
+        };
+        inst.saved_states.swap_remove(at);
         saved.magic = 0;
         // SAFETY: created by Box::into_raw in `store`.
         drop(unsafe { Box::from_raw(*slot as *mut SavedState) });
@@ -505,11 +525,11 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
     size: usize,
     FMUstate: *mut fmi2FMUstate,
 ) -> fmi2Status {
-    run(c, Call::DeSerializeFmuState, |_| {
+    run(c, Call::DeSerializeFmuState, |inst| {
         let slot = out_ptr(FMUstate, "FMUstate")?;
         let bytes = unsafe { slice(serializedState as *const u8, size, "serializedState") }?;
         let record = fmu_state::deserialize(bytes).map_err(Refusal::error)?;
-        store(slot, record);
+        store(inst, slot, record);
         Ok(())
     })
 }

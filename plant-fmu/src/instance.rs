@@ -41,6 +41,9 @@ pub struct Instance {
     pub logger: Logger,
     pub state: State,
     pub log_events: bool,
+    /// The FMU states this instance handed out and that are not freed yet (their addresses in
+    /// `exports`): fmi2FreeInstance frees them, as FMI 2.0 asks it to free all it allocated.
+    pub saved_states: Vec<usize>,
     params: Params,
     inputs: Inputs,
     plant: Option<Plant>,
@@ -65,6 +68,7 @@ impl Instance {
             logger,
             state: State::Instantiated,
             log_events: logging_on,
+            saved_states: Vec::new(),
             params,
             inputs: Inputs::start(n),
             plant: None,
@@ -153,7 +157,8 @@ impl Instance {
             &mut self.logger,
             Logger::new(None, std::ptr::null_mut(), ""),
         );
-        let fresh = Instance::new(&self.name, logger, self.log_events);
+        let mut fresh = Instance::new(&self.name, logger, self.log_events);
+        fresh.saved_states = std::mem::take(&mut self.saved_states);
         *self = fresh;
         Ok(())
     }

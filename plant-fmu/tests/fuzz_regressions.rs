@@ -1,0 +1,129 @@
+//! Regression tests for what the fuzz targets found (docs/fuzzing.md). Each input is also in
+//! the target's corpus under `fuzz/corpus/`.
+
+use fmi_sys::fmi2::*;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::ffi::CString;
+use std::ptr::{null, null_mut};
+use vsj_space_manipulator::exports::*;
+use vsj_space_manipulator::variables::GUID;
+
+const OK: fmi2Status = fmi2Status_fmi2OK;
+const ERROR: fmi2Status = fmi2Status_fmi2Error;
+
+/// Counts the bytes each thread has allocated and not freed, so that a test sees its own leaks
+/// while other tests run on other threads.
+struct Counting;
+
+thread_local! {
+    static LIVE_BYTES: Cell<isize> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        LIVE_BYTES.with(|b| b.set(b.get() + layout.size() as isize));
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        LIVE_BYTES.with(|b| b.set(b.get() - layout.size() as isize));
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: Counting = Counting;
+
+fn live_bytes() -> isize {
+    LIVE_BYTES.with(|b| b.get())
+}
+
+fn instantiate(name: &CString, guid: &CString) -> fmi2Component {
+    let functions = fmi2CallbackFunctions {
+        logger: Some(fmi_sys::fmi2::logger::callback_logger_handler),
+        allocateMemory: None,
+        freeMemory: None,
+        stepFinished: None,
+        componentEnvironment: null_mut(),
+    };
+    let c = unsafe {
+        fmi2Instantiate(
+            name.as_ptr(),
+            fmi2Type_fmi2CoSimulation,
+            guid.as_ptr(),
+            null(),
+            &functions,
+            0,
+            0,
+        )
+    };
+    assert!(!c.is_null());
+    c
+}
+
+/// fuzz/corpus/fmi_calls/leak-states-left-to-free-instance: a master that frees the instance
+/// without freeing its FMU states first leaked them. FMI 2.0 §2.1.5 has fmi2FreeInstance free
+/// everything the FMU allocated.
+#[test]
+fn fmu_states_left_to_free_instance_are_freed() {
+    let name = CString::new("leak").unwrap();
+    let guid = CString::new(GUID).unwrap();
+    // One full cycle first, so that lazily allocated runtime buffers do not count.
+    for round in 0..2 {
+        let before = live_bytes();
+        let c = instantiate(&name, &guid);
+        let mut states: [fmi2FMUstate; 3] = [null_mut(); 3];
+        unsafe {
+            assert_eq!(fmi2EnterInitializationMode(c), OK);
+            assert_eq!(fmi2ExitInitializationMode(c), OK);
+            assert_eq!(fmi2GetFMUstate(c, &mut states[0]), OK);
+            assert_eq!(fmi2DoStep(c, 0.0, 0.01, 0), OK);
+            assert_eq!(fmi2GetFMUstate(c, &mut states[1]), OK);
+            let mut size = 0;
+            assert_eq!(fmi2SerializedFMUstateSize(c, states[1], &mut size), OK);
+            let mut bytes = vec![0u8; size];
+            assert_eq!(
+                fmi2SerializeFMUstate(c, states[1], bytes.as_mut_ptr().cast(), size),
+                OK
+            );
+            assert_eq!(
+                fmi2DeSerializeFMUstate(c, bytes.as_ptr().cast(), size, &mut states[2]),
+                OK
+            );
+            drop(bytes);
+            // A reset keeps the states usable and owned.
+            assert_eq!(fmi2Reset(c), OK);
+            assert_eq!(fmi2SetFMUstate(c, states[2]), OK);
+            // The master frees one state itself and leaves two to fmi2FreeInstance.
+            assert_eq!(fmi2FreeFMUstate(c, &mut states[0]), OK);
+            assert!(states[0].is_null());
+            fmi2FreeInstance(c);
+        }
+        let leaked = live_bytes() - before;
+        if round == 1 {
+            assert_eq!(leaked, 0, "{leaked} bytes leaked by fmi2FreeInstance");
+        }
+    }
+}
+
+/// A state may only be freed by the instance that made it, so that fmi2FreeInstance of its
+/// owner never frees it twice. Using it in another instance still works.
+#[test]
+fn a_state_is_freed_only_by_its_own_instance() {
+    let guid = CString::new(GUID).unwrap();
+    let a = instantiate(&CString::new("owner").unwrap(), &guid);
+    let b = instantiate(&CString::new("other").unwrap(), &guid);
+    let mut state: fmi2FMUstate = null_mut();
+    unsafe {
+        assert_eq!(fmi2GetFMUstate(a, &mut state), OK);
+        assert_eq!(fmi2SetFMUstate(b, state), OK);
+        assert_eq!(fmi2FreeFMUstate(b, &mut state), ERROR);
+        assert!(!state.is_null());
+        // b is Terminated now; it can still be freed, and a keeps working.
+        fmi2FreeInstance(b);
+        assert_eq!(fmi2SetFMUstate(a, state), OK);
+        assert_eq!(fmi2FreeFMUstate(a, &mut state), OK);
+        assert!(state.is_null());
+        fmi2FreeInstance(a);
+    }
+}
