@@ -127,3 +127,36 @@ fn a_state_is_freed_only_by_its_own_instance() {
         fmi2FreeInstance(a);
     }
 }
+
+/// Runs `body` on a thread and fails if it has not finished within `seconds`.
+fn within<T: Send + 'static>(seconds: u64, body: impl FnOnce() -> T + Send + 'static) -> T {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || tx.send(body()).unwrap());
+    rx.recv_timeout(std::time::Duration::from_secs(seconds))
+        .unwrap_or_else(|_| panic!("did not return within {seconds} s"))
+}
+
+/// fuzz/corpus/fmi_calls/timeout-huge-step: doStep(0, 1e300) integrated 0.01 s substeps
+/// for ever. The integrator now gives up after DOPRI5's NMAX (100000) attempts, and the
+/// doStep returns fmi2Error.
+#[test]
+fn a_huge_step_returns_an_error_instead_of_hanging() {
+    let status = within(60, || {
+        let guid = CString::new(GUID).unwrap();
+        let c = instantiate(&CString::new("huge-step").unwrap(), &guid);
+        unsafe {
+            assert_eq!(fmi2EnterInitializationMode(c), OK);
+            assert_eq!(fmi2ExitInitializationMode(c), OK);
+            let mut before: fmi2FMUstate = null_mut();
+            assert_eq!(fmi2GetFMUstate(c, &mut before), OK);
+            let status = fmi2DoStep(c, 0.0, 1e300, 0);
+            // The instance is Terminated, and a saved state brings it back.
+            assert_eq!(fmi2SetFMUstate(c, before), OK);
+            assert_eq!(fmi2DoStep(c, 0.0, 0.01, 0), OK);
+            assert_eq!(fmi2FreeFMUstate(c, &mut before), OK);
+            fmi2FreeInstance(c);
+            status
+        }
+    });
+    assert_eq!(status, ERROR);
+}

@@ -46,7 +46,14 @@ pub enum IntegrationError {
     NonFinite { t: f64 },
     #[error("step size underflow at t = {t} (h = {h:e})")]
     StepUnderflow { t: f64, h: f64 },
+    #[error("more than {} substeps needed: stopped at t = {t} of {t1}", MAX_ATTEMPTS)]
+    TooManySteps { t: f64, t1: f64 },
 }
+
+/// Most step attempts (accepted and rejected) in one `integrate` call: Hairer's NMAX of
+/// DOPRI5, whose default this is. It bounds the work of a call whatever its span and
+/// tolerances (without it, a span of 1e300 s at a 0.01 s max step never returns).
+pub const MAX_ATTEMPTS: u64 = 100_000;
 
 // Butcher tableau of DOPRI5.
 const C2: f64 = 1.0 / 5.0;
@@ -201,6 +208,9 @@ impl Dopri5 {
             if h <= 1e-14 * t.abs().max(1.0) {
                 return Err(IntegrationError::StepUnderflow { t, h });
             }
+            if stats.accepted + stats.rejected >= MAX_ATTEMPTS {
+                return Err(IntegrationError::TooManySteps { t, t1 });
+            }
             let err = self.attempt(sys, y, h, Some(tol));
             stats.evaluations += 6;
             if !err.is_finite() {
@@ -332,6 +342,30 @@ mod tests {
             .unwrap();
         assert!((y[0] - 10f64.cos()).abs() < 1e-8, "{}", y[0]);
         assert!(stats.rejected < stats.accepted);
+    }
+
+    #[test]
+    fn a_span_too_long_for_its_max_step_stops_after_nmax_attempts() {
+        let mut y = [1.0, 0.0];
+        let mut solver = Dopri5::new(2);
+        let tol = Tolerance {
+            rtol: 1e-6,
+            atol: 1e-9,
+            max_step: 0.01,
+        };
+        let err = solver
+            .integrate(&mut Oscillator, &mut y, 0.0, 1e300, &tol)
+            .unwrap_err();
+        let IntegrationError::TooManySteps { t, t1 } = err else {
+            panic!("{err:?}");
+        };
+        assert_eq!(t1, 1e300);
+        assert!((t - MAX_ATTEMPTS as f64 * 0.01).abs() < 1.0, "stopped at {t}");
+        // The same span in steps the limit allows completes.
+        let mut y = [1.0, 0.0];
+        solver
+            .integrate(&mut Oscillator, &mut y, 0.0, 0.5 * MAX_ATTEMPTS as f64 * 0.01, &tol)
+            .unwrap();
     }
 
     #[test]
