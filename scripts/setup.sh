@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs what the build and the tests need on a fresh Debian machine with Rust:
-# libclang (bindgen, for fmi-sys), a TrueType font for the plots, and a Python venv with fmpy,
-# fmu-manipulation-toolbox, eclipse-zenoh and pytest.
+# libclang (bindgen, for fmi-sys), a C++ compiler (libFuzzer, for scripts/fuzz.sh), a TrueType
+# font for the plots, and a Python venv with fmpy, fmu-manipulation-toolbox, eclipse-zenoh and pytest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -10,6 +10,13 @@ if ! ls /usr/lib/llvm-*/lib/libclang.so* >/dev/null 2>&1 || ! ls /usr/lib/llvm-*
     if [ "$(id -u)" -eq 0 ]; then SUDO=""; else SUDO="sudo"; fi
     $SUDO apt-get update -qq
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq libclang-dev >/dev/null
+fi
+
+if ! command -v c++ >/dev/null 2>&1; then
+    echo "setup: installing g++ (libfuzzer-sys compiles libFuzzer, for scripts/fuzz.sh)"
+    if [ "$(id -u)" -eq 0 ]; then SUDO=""; else SUDO="sudo"; fi
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq g++ >/dev/null
 fi
 
 if [ ! -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ]; then

@@ -53,7 +53,12 @@ pub enum IntegrationError {
 /// Most step attempts (accepted and rejected) in one `integrate` call: Hairer's NMAX of
 /// DOPRI5, whose default this is. It bounds the work of a call whatever its span and
 /// tolerances (without it, a span of 1e300 s at a 0.01 s max step never returns).
+#[cfg(not(fuzzing))]
 pub const MAX_ATTEMPTS: u64 = 100_000;
+/// Under cargo-fuzz (which sets `cfg(fuzzing)`) the same limit is smaller, so that an input that
+/// reaches it costs milliseconds and not seconds of instrumented code.
+#[cfg(fuzzing)]
+pub const MAX_ATTEMPTS: u64 = 2_000;
 
 // Butcher tableau of DOPRI5.
 const C2: f64 = 1.0 / 5.0;
