@@ -112,6 +112,10 @@ pub struct Connections {
     pub contact: String,
 }
 
+/// Most communication steps a scenario may have: far beyond any run, and small enough that
+/// [`Scenario::steps`] is exact.
+pub const MAX_STEPS: u64 = 1_000_000_000;
+
 pub const STATE_SCALARS: [(&str, &str); 14] = [
     ("base_x", "base.x"),
     ("base_y", "base.y"),
@@ -235,6 +239,12 @@ impl Scenario {
             ));
         }
         let steps = (e.stop - e.start) / e.step;
+        // A NaN from an infinite quotient would pass the whole-number test below.
+        if !(steps <= MAX_STEPS as f64) {
+            return Err(format!(
+                "(stop - start) / step = {steps} exceeds the limit of {MAX_STEPS} steps"
+            ));
+        }
         if (steps - steps.round()).abs() > 1e-6 {
             return Err(format!(
                 "(stop - start) / step = {steps} must be a whole number of steps"
