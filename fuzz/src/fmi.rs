@@ -93,7 +93,10 @@ pub unsafe fn machine_state(c: fmi2Component) -> State {
 pub unsafe fn current_time(c: fmi2Component) -> f64 {
     let mut t = f64::NAN;
     let status = unsafe { fmi2GetRealStatus(c, fmi2StatusKind_fmi2LastSuccessfulTime, &mut t) };
-    assert_eq!(status, OK, "LastSuccessfulTime is always available after initialization");
+    assert_eq!(
+        status, OK,
+        "LastSuccessfulTime is always available after initialization"
+    );
     t
 }
 

@@ -193,7 +193,13 @@ struct Model {
 impl Model {
     /// Checks a call's status against the table, then applies its consequence to the model.
     /// `success` is the state after an OK (None: unchanged).
-    unsafe fn after(&mut self, call: Call, status: fmi2Status, errors_before: usize, success: Option<State>) {
+    unsafe fn after(
+        &mut self,
+        call: Call,
+        status: fmi2Status,
+        errors_before: usize,
+        success: Option<State>,
+    ) {
         assert!(
             [OK, DISCARD, ERROR].contains(&status),
             "{} returned status {status}",
@@ -283,7 +289,11 @@ unsafe fn run_op(m: &mut Model, op: Op) {
     let before = fmi::errors_logged();
     unsafe {
         match op {
-            Op::SetDebugLogging { on, categories, array: a } => {
+            Op::SetDebugLogging {
+                on,
+                categories,
+                array: a,
+            } => {
                 let names: Vec<CString> = ["logEvents", "logStatusError", "logNothing"]
                     .iter()
                     .map(|s| CString::new(*s).unwrap())
@@ -307,7 +317,13 @@ unsafe fn run_op(m: &mut Model, op: Op) {
                 }
                 m.after(Call::SetDebugLogging, s, before, None);
             }
-            Op::SetupExperiment { tolerance_defined, tolerance, start, stop_defined, stop } => {
+            Op::SetupExperiment {
+                tolerance_defined,
+                tolerance,
+                start,
+                stop_defined,
+                stop,
+            } => {
                 let (start, stop) = (start.value(), stop.value());
                 let s = fmi2SetupExperiment(
                     c,
@@ -324,11 +340,21 @@ unsafe fn run_op(m: &mut Model, op: Op) {
             }
             Op::EnterInitializationMode => {
                 let s = fmi2EnterInitializationMode(c);
-                m.after(Call::EnterInitializationMode, s, before, Some(State::InitializationMode));
+                m.after(
+                    Call::EnterInitializationMode,
+                    s,
+                    before,
+                    Some(State::InitializationMode),
+                );
             }
             Op::ExitInitializationMode => {
                 let s = fmi2ExitInitializationMode(c);
-                m.after(Call::ExitInitializationMode, s, before, Some(State::StepComplete));
+                m.after(
+                    Call::ExitInitializationMode,
+                    s,
+                    before,
+                    Some(State::StepComplete),
+                );
             }
             Op::Terminate => {
                 let s = fmi2Terminate(c);
@@ -461,7 +487,11 @@ unsafe fn run_op(m: &mut Model, op: Op) {
             Op::SerializedSize { slot, null_size } => {
                 let i = slot as usize % SLOTS;
                 let mut size = 0usize;
-                let out = if null_size { null_mut() } else { &mut size as *mut usize };
+                let out = if null_size {
+                    null_mut()
+                } else {
+                    &mut size as *mut usize
+                };
                 let s = fmi2SerializedFMUstateSize(c, m.slots[i], out);
                 if null_size || m.slots[i].is_null() {
                     assert_eq!(s, ERROR);
@@ -470,7 +500,13 @@ unsafe fn run_op(m: &mut Model, op: Op) {
                 }
                 m.after(Call::SerializedFmuStateSize, s, before, None);
             }
-            Op::SerializeRoundTrip { slot, size_error, null_buffer, flip, into } => {
+            Op::SerializeRoundTrip {
+                slot,
+                size_error,
+                null_buffer,
+                flip,
+                into,
+            } => {
                 let i = slot as usize % SLOTS;
                 let mut size = 0usize;
                 let s = fmi2SerializedFMUstateSize(c, m.slots[i], &mut size);
@@ -480,7 +516,11 @@ unsafe fn run_op(m: &mut Model, op: Op) {
                 }
                 let asked = (size as isize + size_error as isize).max(0) as usize;
                 let mut buffer = vec![0u8; asked];
-                let ptr = if null_buffer { null_mut() } else { buffer.as_mut_ptr().cast() };
+                let ptr = if null_buffer {
+                    null_mut()
+                } else {
+                    buffer.as_mut_ptr().cast()
+                };
                 let before = fmi::errors_logged();
                 let s = fmi2SerializeFMUstate(c, m.slots[i], ptr, asked);
                 if asked != size || null_buffer {
@@ -497,7 +537,12 @@ unsafe fn run_op(m: &mut Model, op: Op) {
                 }
                 let j = into as usize % SLOTS;
                 let before = fmi::errors_logged();
-                let s = fmi2DeSerializeFMUstate(c, buffer.as_ptr().cast(), buffer.len(), &mut m.slots[j]);
+                let s = fmi2DeSerializeFMUstate(
+                    c,
+                    buffer.as_ptr().cast(),
+                    buffer.len(),
+                    &mut m.slots[j],
+                );
                 if flipped.is_some() {
                     assert_eq!(s, ERROR, "a flipped byte went undetected");
                 } else if Call::DeSerializeFmuState.is_allowed_in(m.state) {
@@ -510,7 +555,8 @@ unsafe fn run_op(m: &mut Model, op: Op) {
             }
             Op::DeSerializeBytes { bytes, into } => {
                 let j = into as usize % SLOTS;
-                let s = fmi2DeSerializeFMUstate(c, bytes.as_ptr().cast(), bytes.len(), &mut m.slots[j]);
+                let s =
+                    fmi2DeSerializeFMUstate(c, bytes.as_ptr().cast(), bytes.len(), &mut m.slots[j]);
                 // Arbitrary bytes almost never carry a valid checksum; the fmu_state target
                 // covers what lies behind it.
                 if s == OK {
@@ -553,7 +599,11 @@ unsafe fn run_op(m: &mut Model, op: Op) {
                     assert_eq!(s, ERROR, "doStep({t}, {h})");
                 }
                 if s == OK {
-                    assert_eq!(fmi::current_time(c).to_bits(), (t + h).to_bits(), "doStep({t}, {h})");
+                    assert_eq!(
+                        fmi::current_time(c).to_bits(),
+                        (t + h).to_bits(),
+                        "doStep({t}, {h})"
+                    );
                 }
                 m.after(Call::DoStep, s, before, None);
             }
@@ -564,14 +614,22 @@ unsafe fn run_op(m: &mut Model, op: Op) {
             }
             Op::GetStatus(kind, null_value) => {
                 let mut v: fmi2Status = 0;
-                let p = if null_value { null_mut() } else { &mut v as *mut _ };
+                let p = if null_value {
+                    null_mut()
+                } else {
+                    &mut v as *mut _
+                };
                 let s = fmi2GetStatus(c, kind, p);
                 assert_ne!(s, OK, "this FMU is never pending");
                 m.after(Call::GetStatus, s, before, None);
             }
             Op::GetRealStatus(kind, null_value) => {
                 let mut v = f64::NAN;
-                let p = if null_value { null_mut() } else { &mut v as *mut _ };
+                let p = if null_value {
+                    null_mut()
+                } else {
+                    &mut v as *mut _
+                };
                 let s = fmi2GetRealStatus(c, kind, p);
                 if s == OK {
                     assert!(!null_value && v.is_finite());
@@ -580,14 +638,22 @@ unsafe fn run_op(m: &mut Model, op: Op) {
             }
             Op::GetIntegerStatus(kind, null_value) => {
                 let mut v = 0;
-                let p = if null_value { null_mut() } else { &mut v as *mut _ };
+                let p = if null_value {
+                    null_mut()
+                } else {
+                    &mut v as *mut _
+                };
                 let s = fmi2GetIntegerStatus(c, kind, p);
                 assert_ne!(s, OK);
                 m.after(Call::GetIntegerStatus, s, before, None);
             }
             Op::GetBooleanStatus(kind, null_value) => {
                 let mut v = 7;
-                let p = if null_value { null_mut() } else { &mut v as *mut _ };
+                let p = if null_value {
+                    null_mut()
+                } else {
+                    &mut v as *mut _
+                };
                 let s = fmi2GetBooleanStatus(c, kind, p);
                 if s == OK {
                     assert!(!null_value && (v == 0 || v == 1));
@@ -596,7 +662,11 @@ unsafe fn run_op(m: &mut Model, op: Op) {
             }
             Op::GetStringStatus(kind, null_value) => {
                 let mut v: fmi2String = null();
-                let p = if null_value { null_mut() } else { &mut v as *mut _ };
+                let p = if null_value {
+                    null_mut()
+                } else {
+                    &mut v as *mut _
+                };
                 let s = fmi2GetStringStatus(c, kind, p);
                 assert_ne!(s, OK);
                 m.after(Call::GetStringStatus, s, before, None);

@@ -76,7 +76,10 @@ unsafe fn exercise(c: fmi2Component, machine: State) {
         let mut values = vec![0.0; vrs.len()];
         let read = fmi2GetReal(c, vrs.as_ptr(), vrs.len(), values.as_mut_ptr());
         if Call::GetReal.is_allowed_in(machine) {
-            assert_eq!(read, OK, "a restored {machine:?} instance reads its variables");
+            assert_eq!(
+                read, OK,
+                "a restored {machine:?} instance reads its variables"
+            );
         } else {
             assert_eq!(read, ERROR);
         }

@@ -1,6 +1,7 @@
 //! Invariants of `vsj_scenario::Scenario::parse` on arbitrary text:
 //! - it never panics;
-//! - a TOML error names a line and column that exist in the text;
+//! - every TOML error (syntax, type, unknown or missing key) names a line and a column that
+//!   exist in the text;
 //! - an accepted scenario is one the orchestrator can run: finite times, `step > 0`,
 //!   `stop > start`, a whole and finite number of steps, a known policy and encoding, finite
 //!   Real parameters, at least one joint.
@@ -45,7 +46,10 @@ pub fn check_text(text: &str) {
             assert!(s.connections.joints >= 1);
         }
         Err(ScenarioError::Parse { message, .. }) => {
-            if let Some((line, column)) = location(&message) {
+            let Some((line, column)) = location(&message) else {
+                panic!("a TOML error without its line: {message}");
+            };
+            {
                 let lines: Vec<&str> = text.split('\n').collect();
                 assert!(
                     line >= 1 && line <= lines.len(),

@@ -68,10 +68,17 @@ where
     assert_eq!(message.first_non_finite(), None);
     let again = encode(&message, encoding).expect("what decodes re-encodes");
     if encoding == Encoding::Bincode {
-        assert_eq!(again, payload, "bincode is canonical: re-encoding gives the payload");
+        assert_eq!(
+            again, payload,
+            "bincode is canonical: re-encoding gives the payload"
+        );
     }
     let back: T = decode(&again, encoding).expect("a re-encoded message decodes");
-    assert_eq!(bits(&back), bits(&message), "{message:?} changed in a round trip");
+    assert_eq!(
+        bits(&back),
+        bits(&message),
+        "{message:?} changed in a round trip"
+    );
     Some(message)
 }
 

@@ -46,7 +46,10 @@ pub enum IntegrationError {
     NonFinite { t: f64 },
     #[error("step size underflow at t = {t} (h = {h:e})")]
     StepUnderflow { t: f64, h: f64 },
-    #[error("more than {} substeps needed: stopped at t = {t} of {t1}", MAX_ATTEMPTS)]
+    #[error(
+        "more than {} substeps needed: stopped at t = {t} of {t1}",
+        MAX_ATTEMPTS
+    )]
     TooManySteps { t: f64, t1: f64 },
 }
 
@@ -365,11 +368,20 @@ mod tests {
             panic!("{err:?}");
         };
         assert_eq!(t1, 1e300);
-        assert!((t - MAX_ATTEMPTS as f64 * 0.01).abs() < 1.0, "stopped at {t}");
+        assert!(
+            (t - MAX_ATTEMPTS as f64 * 0.01).abs() < 1.0,
+            "stopped at {t}"
+        );
         // The same span in steps the limit allows completes.
         let mut y = [1.0, 0.0];
         solver
-            .integrate(&mut Oscillator, &mut y, 0.0, 0.5 * MAX_ATTEMPTS as f64 * 0.01, &tol)
+            .integrate(
+                &mut Oscillator,
+                &mut y,
+                0.0,
+                0.5 * MAX_ATTEMPTS as f64 * 0.01,
+                &tol,
+            )
             .unwrap();
     }
 

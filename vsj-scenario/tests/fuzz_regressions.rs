@@ -9,7 +9,9 @@ fn parse(text: &str) -> Result<Scenario, String> {
 }
 
 fn experiment(start: &str, stop: &str, step: &str) -> String {
-    format!("[experiment]\nstart = {start}\nstop = {stop}\nstep = {step}\n[fmu]\npath = \"x.fmu\"\n")
+    format!(
+        "[experiment]\nstart = {start}\nstop = {stop}\nstep = {step}\n[fmu]\npath = \"x.fmu\"\n"
+    )
 }
 
 /// fuzz/corpus/scenario/infinite-step-count.toml: (stop - start) / step overflowed to inf, the
@@ -35,5 +37,8 @@ fn more_steps_than_the_limit_are_refused_and_the_limit_itself_is_accepted() {
     let at_limit = parse(&experiment("0.0", &format!("{MAX_STEPS}.0"), "1.0")).unwrap();
     assert_eq!(at_limit.steps() as u64, MAX_STEPS);
     // and an ordinary scenario still parses
-    assert_eq!(parse(&experiment("0.0", "5.0", "0.01")).unwrap().steps(), 500);
+    assert_eq!(
+        parse(&experiment("0.0", "5.0", "0.01")).unwrap().steps(),
+        500
+    );
 }

@@ -86,13 +86,29 @@ fn wire() {
         solve_us: 700,
     };
     let error = WireError::new(ErrorCode::Length, "tau_d has 3 entries, expected 2").reply(9);
-    for (encoding, target) in [(Encoding::Bincode, "wire_bincode"), (Encoding::Json, "wire_json")] {
+    for (encoding, target) in [
+        (Encoding::Bincode, "wire_bincode"),
+        (Encoding::Json, "wire_json"),
+    ] {
         let e = |name: &str, bytes: Vec<u8>| write(target, name, &bytes);
         e("request-seq0", encode(&request, encoding).unwrap());
         e("request-contact", encode(&in_contact, encoding).unwrap());
-        e("request-1-joint", encode(&StepRequest { state: state(1), ..request.clone() }, encoding).unwrap());
+        e(
+            "request-1-joint",
+            encode(
+                &StepRequest {
+                    state: state(1),
+                    ..request.clone()
+                },
+                encoding,
+            )
+            .unwrap(),
+        );
         e("reply-stats", encode(&reply(2, true), encoding).unwrap());
-        e("reply-no-stats", encode(&reply(2, false), encoding).unwrap());
+        e(
+            "reply-no-stats",
+            encode(&reply(2, false), encoding).unwrap(),
+        );
         e("stiffness", encode(&sample, encoding).unwrap());
         e("telemetry", encode(&telemetry, encoding).unwrap());
         e("optimizer", encode(&optimizer, encoding).unwrap());
@@ -136,25 +152,53 @@ fn fmu_states() {
     let name = CString::new("seeds").unwrap();
     let guid = CString::new(GUID).unwrap();
     unsafe {
-        let c = fmi2Instantiate(name.as_ptr(), fmi2Type_fmi2CoSimulation, guid.as_ptr(), null(), &functions, 0, 0);
+        let c = fmi2Instantiate(
+            name.as_ptr(),
+            fmi2Type_fmi2CoSimulation,
+            guid.as_ptr(),
+            null(),
+            &functions,
+            0,
+            0,
+        );
         assert!(!c.is_null());
         let save = |c: fmi2Component, label: &str, mode: u8| {
             let mut s: fmi2FMUstate = null_mut();
             assert_eq!(fmi2GetFMUstate(c, &mut s), fmi2Status_fmi2OK);
             let mut size = 0;
-            assert_eq!(fmi2SerializedFMUstateSize(c, s, &mut size), fmi2Status_fmi2OK);
+            assert_eq!(
+                fmi2SerializedFMUstateSize(c, s, &mut size),
+                fmi2Status_fmi2OK
+            );
             let mut bytes = vec![0u8; size];
-            assert_eq!(fmi2SerializeFMUstate(c, s, bytes.as_mut_ptr().cast(), size), fmi2Status_fmi2OK);
+            assert_eq!(
+                fmi2SerializeFMUstate(c, s, bytes.as_mut_ptr().cast(), size),
+                fmi2Status_fmi2OK
+            );
             assert_eq!(fmi2FreeFMUstate(c, &mut s), fmi2Status_fmi2OK);
             // raw: mode byte even; payload only: odd (the harness re-wraps it)
             let payload_at = 8 + 4 + 4 + GUID.len() + 8;
             let payload = &bytes[payload_at..bytes.len() - 4];
-            write("fmu_state", &format!("raw-{label}"), &[&[mode << 1][..], &bytes].concat());
-            write("fmu_state", &format!("payload-{label}"), &[&[(mode << 1) | 1][..], payload].concat());
+            write(
+                "fmu_state",
+                &format!("raw-{label}"),
+                &[&[mode << 1][..], &bytes].concat(),
+            );
+            write(
+                "fmu_state",
+                &format!("payload-{label}"),
+                &[&[(mode << 1) | 1][..], payload].concat(),
+            );
         };
         save(c, "instantiated", 0);
-        assert_eq!(fmi2SetInteger(c, [vr("stiffness_mode")].as_ptr(), 1, [1].as_ptr()), fmi2Status_fmi2OK);
-        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 1, 5.0), fmi2Status_fmi2OK);
+        assert_eq!(
+            fmi2SetInteger(c, [vr("stiffness_mode")].as_ptr(), 1, [1].as_ptr()),
+            fmi2Status_fmi2OK
+        );
+        assert_eq!(
+            fmi2SetupExperiment(c, 0, 0.0, 0.0, 1, 5.0),
+            fmi2Status_fmi2OK
+        );
         assert_eq!(fmi2EnterInitializationMode(c), fmi2Status_fmi2OK);
         save(c, "initialization-mode", 1);
         assert_eq!(fmi2ExitInitializationMode(c), fmi2Status_fmi2OK);
@@ -165,8 +209,14 @@ fn fmu_states() {
             t += 0.01;
         }
         let inputs = [vr("k_cmd[1]"), vr("tau_r[2]"), vr("tau_d[1]")];
-        assert_eq!(fmi2SetReal(c, inputs.as_ptr(), 3, [800.0, 2.0, -0.5].as_ptr()), fmi2Status_fmi2OK);
-        assert_eq!(fmi2SetBoolean(c, [vr("brake[1]")].as_ptr(), 1, [1].as_ptr()), fmi2Status_fmi2OK);
+        assert_eq!(
+            fmi2SetReal(c, inputs.as_ptr(), 3, [800.0, 2.0, -0.5].as_ptr()),
+            fmi2Status_fmi2OK
+        );
+        assert_eq!(
+            fmi2SetBoolean(c, [vr("brake[1]")].as_ptr(), 1, [1].as_ptr()),
+            fmi2Status_fmi2OK
+        );
         assert_eq!(fmi2DoStep(c, t, 0.01, 0), fmi2Status_fmi2OK);
         save(c, "in-contact", 2);
         assert_eq!(fmi2Terminate(c), fmi2Status_fmi2OK);
@@ -203,7 +253,11 @@ state = { q = "joint{i}.angle", energy = "" }
 command = { k_cmd = "stiffness{i}" }
 "#;
     write("scenario", "connections.toml", custom.as_bytes());
-    write("scenario", "unknown-key.toml", b"[experiment]\nstop = 5.0\nstep = 0.01\nsede = 2\n[fmu]\npath = \"x.fmu\"\n");
+    write(
+        "scenario",
+        "unknown-key.toml",
+        b"[experiment]\nstop = 5.0\nstep = 0.01\nsede = 2\n[fmu]\npath = \"x.fmu\"\n",
+    );
 }
 
 fn main() {
