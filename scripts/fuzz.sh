@@ -53,12 +53,14 @@ for target in $TARGETS; do
     log="$work/$target.log"
     echo "fuzz: $target for $SECONDS_PER_TARGET s ($seeds seeds)"
     status=0
+    started=$(date +%s)
     "$bin_dir/$target" "$corpus" \
         -max_total_time="$SECONDS_PER_TARGET" \
         -timeout="$PER_INPUT_TIMEOUT_S" \
         -rss_limit_mb=2048 \
         -print_final_stats=1 \
         -artifact_prefix="$artifacts/" >"$log" 2>&1 || status=$?
+    elapsed=$(( $(date +%s) - started ))
     final_stat() { sed -n "s/^stat::$1: *//p" "$log" | tail -1; }
     execs="$(final_stat number_of_executed_units)"
     per_s="$(final_stat average_exec_per_sec)"
@@ -67,7 +69,7 @@ for target in $TARGETS; do
     coverage="$(grep -oE ' cov: [0-9]+' "$log" | tail -1 | grep -oE '[0-9]+' || true)"
     crashes=$(find "$artifacts" -type f | wc -l)
     line=$(printf '%-13s %6s s  execs %10s  execs/s %6s  cov %5s  features %6s  new %5s  crashes %s' \
-        "$target" "$SECONDS_PER_TARGET" "${execs:-?}" "${per_s:-?}" "${coverage:-?}" "${features:-?}" \
+        "$target" "$elapsed" "${execs:-?}" "${per_s:-?}" "${coverage:-?}" "${features:-?}" \
         "${new_units:-?}" "$crashes")
     summary+=("$line")
     echo "$line"

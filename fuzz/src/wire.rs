@@ -146,15 +146,24 @@ fn check_reply(payload: &[u8], encoding: Encoding, joints: usize) {
     }
 }
 
+/// Which optional fields a JSON reply carries, read as the codec reads them (`null` is absent;
+/// the values themselves are skipped, so invalid UTF-8 in an ignored field is no obstacle).
+#[derive(serde::Deserialize)]
+struct Present {
+    #[serde(default)]
+    k_desired: Option<serde::de::IgnoredAny>,
+    #[serde(default)]
+    theta_r_desired: Option<serde::de::IgnoredAny>,
+}
+
 /// An omitted `k_desired` is `k_cmd`, an omitted `theta_r_desired` the current theta_r.
 fn check_json_defaults(payload: &[u8], reply: &StepReply, current_theta_r: &[f64]) {
-    let Ok(serde_json::Value::Object(fields)) = serde_json::from_slice(payload) else {
-        panic!("a reply that decoded is a JSON object");
-    };
-    if !fields.contains_key("k_desired") || fields["k_desired"].is_null() {
+    let present: Present =
+        serde_json::from_slice(payload).expect("a reply that decoded has readable fields");
+    if present.k_desired.is_none() {
         assert_eq!(float_bits(&reply.k_desired), float_bits(&reply.k_cmd));
     }
-    if !fields.contains_key("theta_r_desired") || fields["theta_r_desired"].is_null() {
+    if present.theta_r_desired.is_none() {
         assert_eq!(
             float_bits(&reply.theta_r_desired),
             float_bits(current_theta_r)

@@ -1,13 +1,15 @@
 //! Regression tests for what the fuzz targets found (docs/fuzzing.md). Each input is also in
 //! the target's corpus under `fuzz/corpus/`.
 
+mod common;
+
 use fmi_sys::fmi2::*;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::ffi::CString;
 use std::ptr::{null, null_mut};
 use vsj_space_manipulator::exports::*;
-use vsj_space_manipulator::variables::GUID;
+use vsj_space_manipulator::variables::{GUID, VARIABLES};
 
 const OK: fmi2Status = fmi2Status_fmi2OK;
 const ERROR: fmi2Status = fmi2Status_fmi2Error;
@@ -159,4 +161,62 @@ fn a_huge_step_returns_an_error_instead_of_hanging() {
         }
     });
     assert_eq!(status, ERROR);
+}
+
+/// The fmu_state input in the envelope the fuzz target gives it: magic, version, GUID, length,
+/// CRC-32 around the payload that follows the mode byte.
+fn wrapped(input: &[u8]) -> Vec<u8> {
+    let payload = &input[1..];
+    let mut out = Vec::new();
+    out.extend_from_slice(vsj_space_manipulator::fmu_state::MAGIC);
+    out.extend_from_slice(&vsj_space_manipulator::fmu_state::FORMAT_VERSION.to_le_bytes());
+    out.extend_from_slice(&(GUID.len() as u32).to_le_bytes());
+    out.extend_from_slice(GUID.as_bytes());
+    out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    out.extend_from_slice(payload);
+    let crc = crc32fast::hash(&out);
+    out.extend_from_slice(&crc.to_le_bytes());
+    out
+}
+
+/// fuzz/corpus/fmu_state/crash-subnormal-lever-length: a well-formed state whose plant has
+/// vsj.L = 5.18067e-319 made fmi2SetFMUstate panic (caught at the ABI as "internal error").
+/// The same parameter through fmi2SetReal made fmi2ExitInitializationMode panic. Both now
+/// refuse with a message about the stiffness map.
+#[test]
+fn a_degenerate_stiffness_map_is_refused_without_a_panic() {
+    common::capture_logs();
+    let input = std::fs::read(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../fuzz/corpus/fmu_state/crash-subnormal-lever-length"
+    ))
+    .unwrap();
+    let bytes = wrapped(&input);
+    let guid = CString::new(GUID).unwrap();
+    let c = instantiate(&CString::new("degenerate-state").unwrap(), &guid);
+    let mut state: fmi2FMUstate = null_mut();
+    unsafe {
+        assert_eq!(
+            fmi2DeSerializeFMUstate(c, bytes.as_ptr().cast(), bytes.len(), &mut state),
+            OK
+        );
+        assert_eq!(fmi2SetFMUstate(c, state), ERROR);
+        assert_eq!(fmi2FreeFMUstate(c, &mut state), OK);
+        fmi2FreeInstance(c);
+    }
+    let logged = common::messages("degenerate-state").join("\n");
+    assert!(logged.contains("stiffness map"), "{logged}");
+    assert!(!logged.contains("internal error"), "{logged}");
+
+    let c = instantiate(&CString::new("degenerate-param").unwrap(), &guid);
+    let lever = VARIABLES.iter().find(|v| v.name == "vsj.L").unwrap().vr;
+    unsafe {
+        assert_eq!(fmi2SetReal(c, &lever, 1, &5.18067e-319), OK);
+        assert_eq!(fmi2EnterInitializationMode(c), OK);
+        assert_eq!(fmi2ExitInitializationMode(c), ERROR);
+        fmi2FreeInstance(c);
+    }
+    let logged = common::messages("degenerate-param").join("\n");
+    assert!(logged.contains("stiffness map"), "{logged}");
+    assert!(!logged.contains("internal error"), "{logged}");
 }

@@ -301,6 +301,17 @@ impl Params {
                 v.k_min, v.k_max
             )));
         }
+        // Finite inputs can still give a degenerate map: vsj.L = 5e-319 underflows
+        // K0 = 2 ks L^2 to 0, and the upper stop becomes NaN (found by the fmu_state fuzz target).
+        let k0 = 2.0 * v.ks * v.l * v.l;
+        let theta_r_max = crate::stiffness::StiffnessMap::new(v).theta_r_max();
+        if !(k0 > 0.0 && k0.is_finite() && theta_r_max > 0.0 && theta_r_max.is_finite()) {
+            return Err(ParamError::Relation(format!(
+                "vsj.L = {}, vsj.ks = {}, vsj.lead = {} and the stiffness range give no usable \
+                 stiffness map (K0 = 2 ks L^2 = {k0}, upper stop at theta_r = {theta_r_max} rad)",
+                v.l, v.ks, v.lead
+            )));
+        }
         for (i, &k) in self.init.k.iter().enumerate() {
             if k < v.k_min || k > v.k_max {
                 return Err(ParamError::Relation(format!(
