@@ -8,7 +8,8 @@ use vsj_dynamics::{Params, Plant};
 /// `f64::clamp`. Such parameters are now refused.
 #[test]
 fn parameters_that_give_a_degenerate_stiffness_map_are_refused() {
-    let cases: [(&str, fn(&mut Params)); 3] = [
+    type Change = fn(&mut Params);
+    let cases: [(&str, Change); 3] = [
         ("subnormal L", |p| p.vsj.l = 5.18067e-319),
         ("K0 overflows", |p| {
             p.vsj.ks = 1e300;

@@ -240,7 +240,7 @@ impl Scenario {
         }
         let steps = (e.stop - e.start) / e.step;
         // A NaN from an infinite quotient would pass the whole-number test below.
-        if !(steps <= MAX_STEPS as f64) {
+        if steps.is_nan() || steps > MAX_STEPS as f64 {
             return Err(format!(
                 "(stop - start) / step = {steps} exceeds the limit of {MAX_STEPS} steps"
             ));
