@@ -24,9 +24,10 @@ days="${VSJ_CERT_DAYS:-825}"
 server_san="IP:127.0.0.1,DNS:localhost${VSJ_SERVER_SAN:+,$VSJ_SERVER_SAN}"
 
 command -v openssl >/dev/null || { echo "gen-certs: openssl not found (apt-get install openssl)" >&2; exit 1; }
-mkdir -p "$dir"
-dir="$(cd "$dir" && pwd)"
 umask 077
+mkdir -p "$dir"
+chmod 700 "$dir"
+dir="$(cd "$dir" && pwd)"
 
 # ca NAME CN: a self-signed CA certificate NAME.pem with its key NAME-key.pem
 ca() {
@@ -83,6 +84,10 @@ for identity in controller orchestrator monitor; do
         -e "s|@MONITOR_PASSWORD@|$(password monitor)|g" \
         "$root/config/zenoh-secure-$identity.json5" >"$dir/zenoh-secure-$identity.json5"
 done
-chmod 644 "$dir"/*.pem
+# Certificates are public; keys, passwords and the configs that hold passwords stay 600 (umask 077:
+# they are never readable by others, not even for a moment).
+for pem in "$dir"/*.pem; do
+    case "$pem" in *-key.pem) ;; *) chmod 644 "$pem" ;; esac
+done
 chmod 600 "$dir"/*-key.pem "$dir/usrpwd.txt" "$dir"/zenoh-secure-*.json5
 echo "gen-certs: configs in $dir/zenoh-secure-{controller,orchestrator,monitor}.json5"

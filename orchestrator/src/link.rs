@@ -161,6 +161,14 @@ impl Controller {
         Ok(())
     }
 
+    /// Forgets the controller that was seen: the next [`Controller::wait_for_return`] waits for a
+    /// token declared anew (after the master restarted the controller, whose old token may not
+    /// have been withdrawn yet).
+    pub fn expect_new_controller(&self) {
+        self.drain_liveliness();
+        self.alive.store(false, Ordering::Relaxed);
+    }
+
     /// After a failure: waits up to `wait` until a controller holds the run's liveliness token
     /// (the same one, or a restarted process) and a queryable serves the step key again.
     pub fn wait_for_return(&self, wait: Duration) -> Result<()> {

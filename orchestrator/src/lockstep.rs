@@ -316,6 +316,9 @@ fn replay(
     Ok(())
 }
 
+/// Refusal codes (SPEC §3) caused by the request itself: the same request would be refused again.
+const REPEATABLE_REFUSALS: [&str; 5] = ["decode", "version", "run", "length", "non_finite"];
+
 /// What the master around the loop does on controller failures.
 ///
 /// Any `FnMut(&str)` is a supervisor that only listens; a master that started the controller
@@ -357,6 +360,16 @@ fn recover(
     let time_of = |k: usize| start + k as f64 * dt;
     loop {
         let failed_t = time_of(failed);
+        // A request the controller refuses for what it holds would be refused again after a
+        // replay: only a lost controller, a late or bad reply, or an out-of-sequence run can resume.
+        if let LinkError::Refused { code, .. } = &failure {
+            if REPEATABLE_REFUSALS.contains(&code.as_str()) {
+                return Err(anyhow!(
+                    "the controller refused the request at seq {failed} with {code:?}, which a replay \
+                     would repeat, so the run cannot resume: {failure}"
+                ));
+            }
+        }
         if resumes.len() as u32 >= recovery.max_resumes {
             return Err(anyhow!(
                 "giving up after {} resume(s) (max_resumes = {}): the controller failed{} at seq \
@@ -376,7 +389,10 @@ fn recover(
             recovery.resume_wait.as_millis()
         ));
         match supervisor.revive(&failure) {
-            Ok(Some(done)) => supervisor.notify(&done),
+            Ok(Some(done)) => {
+                supervisor.notify(&done);
+                controller.expect_new_controller();
+            }
             Ok(None) => {}
             Err(e) => {
                 return Err(e.context(format!(

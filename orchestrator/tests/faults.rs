@@ -487,6 +487,33 @@ fn a_controller_that_answers_differently_on_replay_cannot_resume() {
 }
 
 #[test]
+fn a_refusal_that_a_replay_would_repeat_ends_the_run_without_resuming() {
+    let refuse = Fault::Refuse {
+        seq: FAULT_SEQ,
+        code: "non_finite",
+        times: u32::MAX,
+    };
+    let (o, dir, injected) = against_faulty("refused", refuse, &[], &["--on-failure", "resume"]);
+    let rows = assert_aborted(&o, &dir.join("out"), &["which a replay would repeat"]);
+    assert_eq!(rows, FAULT_SEQ as usize + 1);
+    assert_eq!(injected, 1, "no replay was tried");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn an_out_of_sequence_refusal_once_resumes_exactly() {
+    let refuse = Fault::Refuse {
+        seq: FAULT_SEQ,
+        code: "sequence",
+        times: 1,
+    };
+    let (o, dir, injected) = against_faulty("sequence", refuse, &[], &["--on-failure", "resume"]);
+    assert_resumed(&o, &dir.join("out"), 1);
+    assert_eq!(injected, 1);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
 fn bad_failure_policy_values_are_refused_with_the_line() {
     let dir = temp_dir("bad-policy");
     for (change, needle) in [
@@ -602,18 +629,30 @@ fn resume_is_refused_at_start_for_an_fmu_that_cannot_get_and_set_its_state() {
 /// With `--controller spawn` (the default) nobody else can bring the controller back: under
 /// `resume` the orchestrator restarts the controller it spawned, on the same port, and resumes.
 /// The controller is started through a wrapper (`VSJ_CONTROLLER_SVC`) that records each PID and
-/// endpoint; the test kills the first one by its PID once its stiffness samples show step 40.
+/// endpoint, and makes it also connect to this test's session, which listens and has its
+/// subscriber declared before the controller starts, so that it sees every sample. The test kills
+/// the first controller by its PID once its stiffness samples show step 40.
 #[test]
 fn a_spawned_controller_that_dies_is_restarted_by_the_orchestrator_and_resumes_exactly() {
     use zenoh::Wait;
     let _ = baseline();
     let dir = temp_dir("spawned-restart");
     let started = dir.join("started");
+    let watch = format!("tcp/127.0.0.1:{}", free_port());
+    let session = zenoh::open(
+        controller::service::zenoh_config(std::slice::from_ref(&watch), &[], None).unwrap(),
+    )
+    .wait()
+    .unwrap();
+    let samples = session
+        .declare_subscriber("vsj/spawned/stiffness")
+        .wait()
+        .unwrap();
     let wrapper = dir.join("controller-svc");
     std::fs::write(
         &wrapper,
         format!(
-            "#!/bin/sh\necho \"$$ $2\" >> '{}'\nexec '{}' \"$@\"\n",
+            "#!/bin/sh\necho \"$$ $2\" >> '{}'\nexec '{}' \"$@\" --connect {watch}\n",
             started.display(),
             controller_binary().display()
         ),
@@ -675,14 +714,6 @@ fn a_spawned_controller_that_dies_is_restarted_by_the_orchestrator_and_resumes_e
     };
     let (pid, endpoint) = first.split_once(' ').unwrap();
     let pid: i32 = pid.parse().unwrap();
-    let session =
-        zenoh::open(controller::service::zenoh_config(&[], &[endpoint.to_string()], None).unwrap())
-            .wait()
-            .unwrap();
-    let samples = session
-        .declare_subscriber("vsj/spawned/stiffness")
-        .wait()
-        .unwrap();
     loop {
         let sample = samples
             .recv_timeout(Duration::from_secs(30))

@@ -24,11 +24,12 @@ const SILENCE: Duration = Duration::from_secs(2);
 /// What forged payloads carry, so that a subscriber recognises them.
 const FORGED: &str = "FORGED";
 
-/// The certificates, passwords and rendered configs, generated once per test binary.
+/// The certificates, passwords and rendered configs, generated afresh once per test binary run,
+/// under cargo's temporary directory for integration tests (inside target/, so nothing is left in /tmp).
 fn certs() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
-        let dir = std::env::temp_dir().join(format!("vsj-security-{}", std::process::id()));
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("security-certs");
         let _ = std::fs::remove_dir_all(&dir);
         let o = Command::new(root().join("scripts/gen-certs.sh"))
             .arg(&dir)

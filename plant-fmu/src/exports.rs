@@ -420,10 +420,13 @@ unsafe fn saved<'a>(state: fmi2FMUstate) -> Outcome<&'a mut SavedState> {
     Ok(s)
 }
 
-/// Puts `record` into the state at `*slot`, or into a new state that `inst` owns.
+/// Puts `record` into the state at `*slot` if `inst` owns it, or else into a new state that `inst`
+/// owns. A state of another instance is never overwritten: that instance frees it, which would
+/// leave this instance's master with a dangling pointer.
 fn store(inst: &mut Instance, slot: &mut fmi2FMUstate, record: StateRecord) {
-    // SAFETY: a non-null *slot is a state this FMU created (checked by its magic).
-    if let Ok(existing) = unsafe { saved(*slot) } {
+    let owned = !slot.is_null() && inst.saved_states.contains(&(*slot as usize));
+    // SAFETY: an owned state is alive: it leaves the list when it is freed.
+    if let (true, Ok(existing)) = (owned, unsafe { saved(*slot) }) {
         existing.record = record;
     } else {
         let state = Box::into_raw(Box::new(SavedState {
@@ -466,13 +469,14 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(
         if slot.is_null() {
             return Ok(());
         }
-        let saved = unsafe { saved(*slot) }?;
+        // Ownership first, so that a pointer this instance does not own is never dereferenced.
         let address = *slot as usize;
         let Some(at) = inst.saved_states.iter().position(|&a| a == address) else {
             return Err(Refusal::error(
                 "FMUstate belongs to another instance: free it with the instance that made it",
             ));
         };
+        let saved = unsafe { saved(*slot) }?;
         inst.saved_states.swap_remove(at);
         saved.magic = 0;
         // SAFETY: created by Box::into_raw in `store`.

@@ -130,6 +130,30 @@ fn a_state_is_freed_only_by_its_own_instance() {
     }
 }
 
+/// Found in review: fmi2GetFMUstate into a slot that holds another instance's state overwrote
+/// that state, which the other instance then freed, leaving a dangling pointer. It now gets a new
+/// state of its own, and the other instance's state is untouched.
+#[test]
+fn getting_a_state_into_another_instances_state_makes_a_new_one() {
+    let guid = CString::new(GUID).unwrap();
+    let a = instantiate(&CString::new("owner").unwrap(), &guid);
+    let b = instantiate(&CString::new("other").unwrap(), &guid);
+    let mut from_a: fmi2FMUstate = null_mut();
+    unsafe {
+        assert_eq!(fmi2GetFMUstate(a, &mut from_a), OK);
+        let mut slot = from_a;
+        assert_eq!(fmi2GetFMUstate(b, &mut slot), OK);
+        assert!(!slot.is_null());
+        assert_ne!(slot, from_a, "b wrote into a's state");
+        // b owns the new one, a still owns its own
+        assert_eq!(fmi2FreeFMUstate(b, &mut slot), OK);
+        assert_eq!(fmi2SetFMUstate(a, from_a), OK);
+        assert_eq!(fmi2FreeFMUstate(a, &mut from_a), OK);
+        fmi2FreeInstance(b);
+        fmi2FreeInstance(a);
+    }
+}
+
 /// Runs `body` on a thread and fails if it has not finished within `seconds`.
 fn within<T: Send + 'static>(seconds: u64, body: impl FnOnce() -> T + Send + 'static) -> T {
     let (tx, rx) = std::sync::mpsc::channel();

@@ -25,6 +25,12 @@ pub enum Fault {
     /// The reply to `seq` carries `seq + 1` once; after that, every reply of a restarted run has its
     /// `k_cmd[1]` nudged by one ulp: a controller that is not deterministic across a reset.
     Drift { seq: u64 },
+    /// The request `seq` is refused with `code` (an ErrorReply), the first `times` times it is asked.
+    Refuse {
+        seq: u64,
+        code: &'static str,
+        times: u32,
+    },
 }
 
 /// The controller's thread; stopped and joined on drop.
@@ -126,6 +132,26 @@ fn serve(
                 if let Some(q) = queryable.take() {
                     let _ = q.undeclare().wait();
                 }
+                continue;
+            }
+            (
+                Fault::Refuse {
+                    seq: at,
+                    code,
+                    times,
+                },
+                Some(s),
+            ) if s == at && asked < times => {
+                asked += 1;
+                injected.fetch_add(1, Ordering::SeqCst);
+                let refusal = vsj_protocol::ErrorReply {
+                    version: vsj_protocol::VERSION,
+                    seq: s,
+                    code: code.to_string(),
+                    message: format!("injected {code} refusal"),
+                };
+                let bytes = codec::encode(&refusal, encoding).unwrap();
+                let _ = query.reply_err(bytes).encoding(encoding.mime()).wait();
                 continue;
             }
             _ => {}
