@@ -25,7 +25,7 @@ use serde::Deserialize;
 use std::collections::HashMap;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use vsj_dynamics::plant::Outputs;
@@ -173,6 +173,14 @@ impl RunSettings {
     }
 }
 
+/// How many status queries are answered at once; more get `reply_err` "busy".
+const STATUS_IN_FLIGHT: usize = 4;
+
+/// The largest per-run settings text accepted (the same as the default step payload limit).
+pub const MAX_SETTINGS_BYTES: usize = 64 * 1024;
+/// How many runs may have settings waiting at once; entries expire with the idle timeout.
+pub const MAX_PENDING_SETTINGS: usize = 4096;
+
 /// Per-run settings received and not yet used, by run id, with when they arrived. Shared between the
 /// settings queryable's callback and the workers; the next `seq == 0` of a run takes (consumes) its
 /// entry, and entries nobody takes expire with the idle timeout.
@@ -194,8 +202,21 @@ impl PendingSettings {
         now: Instant,
     ) -> Result<()> {
         keys::validate_run(run).map_err(|e| anyhow!(e))?;
+        if text.len() > MAX_SETTINGS_BYTES {
+            return Err(anyhow!(
+                "per-run settings of {} bytes exceed the limit of {MAX_SETTINGS_BYTES} bytes",
+                text.len()
+            ));
+        }
         let settings = RunSettings::parse(text, default_kind)?;
-        self.lock().insert(run.to_string(), (settings, now));
+        let mut pending = self.lock();
+        if pending.len() >= MAX_PENDING_SETTINGS && !pending.contains_key(run) {
+            return Err(anyhow!(
+                "{MAX_PENDING_SETTINGS} runs already have settings waiting: start them, or wait \
+                 until unused ones expire"
+            ));
+        }
+        pending.insert(run.to_string(), (settings, now));
         Ok(())
     }
 
@@ -517,8 +538,8 @@ impl Service {
         }
     }
 
-    /// Frees, at `now`, every run whose orchestrator went away and that has been quiet for the end
-    /// grace since, every run whose last request is older than the idle timeout, and the per-run
+    /// Frees, at `now`, every run whose orchestrator went away at least the end grace ago and that
+    /// has been quiet for the end grace, every run whose last request is older than the idle timeout, and the per-run
     /// settings unused for longer than the idle timeout. A later request of a freed run with
     /// `seq > 0` is refused as not started.
     pub fn expire(&mut self, now: Instant) -> Freed {
@@ -530,7 +551,12 @@ impl Service {
         let mut freed = Freed::default();
         self.runs.retain(|_, run| {
             let quiet = now.saturating_duration_since(run.last_request);
-            if run.ended_at.is_some() && quiet >= end_grace {
+            // The grace counts from the withdrawal too: one that comes from a lease expiry (a
+            // link that went silent) arrives long after the last request.
+            let ended_for = run
+                .ended_at
+                .map(|ended| now.saturating_duration_since(ended));
+            if ended_for.is_some_and(|e| e >= end_grace) && quiet >= end_grace {
                 freed.ended += 1;
                 false
             } else if quiet > idle_timeout {
@@ -1043,21 +1069,49 @@ pub fn serve_scope(
     let (status_shards, status_pending, status_overloaded) =
         (shards.clone(), pending.clone(), overloaded.clone());
     let status_scope = chunk.clone();
+    // The status locks every shard, which waits for a step in progress: it is built on a thread of
+    // its own, never on Zenoh's receive thread (which would stall every run's requests), and at
+    // most STATUS_IN_FLIGHT at a time.
+    let status_in_flight = Arc::new(AtomicUsize::new(0));
     let _status = session
         .declare_queryable(keys::SERVICE_STATUS)
         .callback(move |query| {
-            let status = total_status(&status_shards, &status_pending, &status_overloaded);
-            let mut json = serde_json::to_value(&status).unwrap_or_default();
-            json["scope"] = serde_json::Value::String(status_scope.clone());
-            let sent = query
-                .reply(keys::SERVICE_STATUS, json.to_string())
-                .encoding(Encoding::Json.mime())
-                .wait();
-            if let Err(e) = sent {
-                eprintln!(
-                    "controller-svc: could not answer on {}: {e}",
-                    keys::SERVICE_STATUS
-                );
+            if status_in_flight.fetch_add(1, Ordering::SeqCst) >= STATUS_IN_FLIGHT {
+                status_in_flight.fetch_sub(1, Ordering::SeqCst);
+                let _ = query
+                    .reply_err("busy: too many status queries at once")
+                    .wait();
+                return;
+            }
+            let (shards, pending, overloaded, scope, in_flight) = (
+                status_shards.clone(),
+                status_pending.clone(),
+                status_overloaded.clone(),
+                status_scope.clone(),
+                status_in_flight.clone(),
+            );
+            let counter = in_flight.clone();
+            let spawned = std::thread::Builder::new()
+                .name("status".into())
+                .spawn(move || {
+                    let status = total_status(&shards, &pending, &overloaded);
+                    let mut json = serde_json::to_value(&status).unwrap_or_default();
+                    json["scope"] = serde_json::Value::String(scope);
+                    let sent = query
+                        .reply(keys::SERVICE_STATUS, json.to_string())
+                        .encoding(Encoding::Json.mime())
+                        .wait();
+                    if let Err(e) = sent {
+                        eprintln!(
+                            "controller-svc: could not answer on {}: {e}",
+                            keys::SERVICE_STATUS
+                        );
+                    }
+                    in_flight.fetch_sub(1, Ordering::SeqCst);
+                });
+            if spawned.is_err() {
+                // no thread to build it on: the query goes unanswered (finalised with no reply)
+                counter.fetch_sub(1, Ordering::SeqCst);
             }
         })
         .wait()
@@ -1521,6 +1575,34 @@ mod tests {
         assert_eq!(start(&mut service, "a").k_cmd, vec![3000.0; 2]);
     }
 
+    #[test]
+    fn per_run_settings_are_bounded_in_size_and_in_number() {
+        let service = Service::new(Settings::default(), PolicyKind::SoftGrasp).unwrap();
+        let pending = service.pending();
+        let fixed = "policy = \"fixed\"\n";
+        let padded = format!("{fixed}#{}\n", "x".repeat(MAX_SETTINGS_BYTES));
+        let err = pending
+            .configure("big", &padded, service.kind())
+            .unwrap_err();
+        assert!(err.to_string().contains("exceed the limit"), "{err}");
+        assert_eq!(pending.len(), 0);
+        for i in 0..MAX_PENDING_SETTINGS {
+            pending
+                .configure(&format!("r{i}"), fixed, service.kind())
+                .unwrap();
+        }
+        let err = pending
+            .configure("one-more", fixed, service.kind())
+            .unwrap_err();
+        assert!(
+            err.to_string().contains("already have settings waiting"),
+            "{err}"
+        );
+        // a run that has settings waiting may replace them
+        pending.configure("r0", fixed, service.kind()).unwrap();
+        assert_eq!(pending.len(), MAX_PENDING_SETTINGS);
+    }
+
     /// A request of a run at rest at joint angles `q` (springs relaxed: theta_d = N q).
     fn at_rest(run: &str, seq: u64, q: &[f64]) -> StepRequest {
         let mut r = request(run, seq, seq as f64 * 0.01, q.len());
@@ -1607,6 +1689,23 @@ mod tests {
         let (code, _) = outcome(send(&mut service, &request("ended", 1, 0.01, 2), later))
             .expect_err("a freed run was continued");
         assert_eq!(code, ErrorCode::Sequence);
+    }
+
+    #[test]
+    fn a_late_withdrawal_still_gets_the_whole_grace() {
+        let mut service = service();
+        let grace = service.limits().end_grace;
+        let t0 = Instant::now();
+        assert!(outcome(send(&mut service, &request("silent", 0, 0.0, 2), t0)).is_ok());
+        // A link that went silent: the token's lease expires long after the last request.
+        let withdrawn = t0 + 5 * grace;
+        service.run_ended("silent", withdrawn);
+        assert_eq!(
+            service.expire(withdrawn + grace - Duration::from_millis(1)),
+            Freed::default(),
+            "freed before the link had the grace to come back"
+        );
+        assert_eq!(service.expire(withdrawn + grace).ended, 1);
     }
 
     #[test]

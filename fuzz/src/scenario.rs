@@ -9,11 +9,15 @@
 use std::path::Path;
 use vsj_scenario::{ParameterValue, Scenario, ScenarioError};
 
-/// The `line L, column C: ` prefix of a parse error, if any.
+/// The `line L, column C (`source line`): ` prefix of a parse error, if any.
 fn location(message: &str) -> Option<(usize, usize)> {
     let rest = message.strip_prefix("line ")?;
     let (line, rest) = rest.split_once(", column ")?;
-    let (column, _) = rest.split_once(": ")?;
+    let digits = rest.find(|c: char| !c.is_ascii_digit())?;
+    let (column, rest) = rest.split_at(digits);
+    if !(rest.starts_with(": ") || rest.starts_with(" (`")) {
+        return None;
+    }
     Some((line.parse().ok()?, column.parse().ok()?))
 }
 

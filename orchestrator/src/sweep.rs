@@ -27,7 +27,7 @@ use crate::lockstep::{self, Wiring};
 use crate::metrics::{self, Metrics};
 use crate::process::{spawn_controller_with, ChildGuard};
 use crate::record::Trajectory;
-use crate::scenario::{ParameterValue, Scenario};
+use crate::scenario::{OnFailure, ParameterValue, Scenario};
 use anyhow::{anyhow, bail, Context, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -473,6 +473,15 @@ fn discover_pool(session: &Session, want: usize, wait: Duration) -> Result<Vec<S
 pub fn run(scenario_path: &Path, options: &SweepOptions) -> Result<SweepOutcome> {
     let started = Instant::now();
     let scenario = Scenario::load(scenario_path)?;
+    if scenario.controller.on_failure == OnFailure::Resume {
+        // A sweep's per-run settings are consumed by the run's first seq = 0, so a replay could
+        // not rebuild the controller's run: say so rather than abort where the file says resume.
+        bail!(
+            "{}: on_failure = \"resume\" is not supported by sweeps (a failed run is reported \
+             in sweep.csv and the others go on); use on_failure = \"abort\"",
+            scenario_path.display()
+        );
+    }
     let axes = &options.axes;
     if axes.is_empty() {
         return Err(SweepError::Empty.into());

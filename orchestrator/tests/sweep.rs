@@ -406,6 +406,35 @@ fn bad_axes_are_refused_before_any_run() {
         );
         assert!(!out.join("sweep.csv").exists());
     }
+    // resume is a single run's policy: a sweep refuses it rather than abort where the file says resume
+    let resume = dir.join("resume.toml");
+    std::fs::write(
+        &resume,
+        std::fs::read_to_string(&base).unwrap().replacen(
+            "[controller]\n",
+            "[controller]\non_failure = \"resume\"\n",
+            1,
+        ),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let done = orchestrator(
+        &[
+            "sweep",
+            resume.to_str().unwrap(),
+            "--param",
+            "impact.Fx=25",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        Duration::from_secs(20),
+    );
+    assert!(
+        !done.ok && done.stderr.contains("not supported by sweeps"),
+        "{}",
+        done.stderr
+    );
+    assert!(!out.join("sweep.csv").exists());
     // ...and a good sweep still runs.
     let out = dir.join("good");
     let done = orchestrator(
