@@ -248,32 +248,30 @@ fn assert_refused(config: zenoh::Config, what: &str) {
     assert!(started.elapsed() < Duration::from_secs(10));
 }
 
-#[test]
-fn an_orchestrator_with_its_certificate_and_password_completes_a_run() {
-    fmu_exists();
-    let secure = Secure::start("run", |t| t);
+/// `orchestrator run` of the paper's scenario (fixed policy, run `secure`) with the orchestrator
+/// identity's config, against `secure`'s controller. Returns its output and its out directory.
+fn secure_run(secure: &Secure) -> (std::process::Output, PathBuf) {
     let config = secure.dir.join("orchestrator.json5");
     std::fs::write(&config, secure.client_text("orchestrator")).unwrap();
     let out = secure.dir.join("out");
     let o = Command::new(env!("CARGO_BIN_EXE_orchestrator"))
         .current_dir(root())
-        .args([
-            "run",
-            "scenarios/paper.toml",
-            "--controller",
-            "external",
-            "--policy",
-            "fixed",
-            "--run",
-            "secure",
-            "--no-plots",
-            "--zenoh-config",
-        ])
+        .args(["run", "scenarios/paper.toml", "--controller", "external"])
+        .args(["--policy", "fixed", "--run", "secure", "--no-plots"])
+        .arg("--zenoh-config")
         .arg(&config)
         .arg("--out")
         .arg(&out)
         .output()
         .unwrap();
+    (o, out)
+}
+
+#[test]
+fn an_orchestrator_with_its_certificate_and_password_completes_a_run() {
+    fmu_exists();
+    let secure = Secure::start("run", |t| t);
+    let (o, out) = secure_run(&secure);
     assert!(
         o.status.success(),
         "{}\ncontroller: {}",
@@ -489,25 +487,7 @@ fn forged_samples_and_a_hijacking_queryable_reach_no_one() {
     std::thread::sleep(Duration::from_millis(300));
 
     // A whole run while the forger publishes and serves.
-    let config = secure.dir.join("orchestrator.json5");
-    std::fs::write(&config, secure.client_text("orchestrator")).unwrap();
-    let out = secure.dir.join("out");
-    let o = Command::new(env!("CARGO_BIN_EXE_orchestrator"))
-        .current_dir(root())
-        .args([
-            "run",
-            "scenarios/paper.toml",
-            "--controller",
-            "external",
-            "--policy",
-            "fixed",
-        ])
-        .args(["--run", "secure", "--no-plots", "--zenoh-config"])
-        .arg(&config)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let (o, out) = secure_run(&secure);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     let k_cmd = csv
