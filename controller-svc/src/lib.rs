@@ -7,7 +7,6 @@
 //!   the plant model;
 //! - [`policy`]: the [`policy::Policy`] trait, the soft-grasp policy (CDEOLOC online, warm-started) and the
 //!   fixed-stiffness baseline;
-//! - [`metrics`]: SPEC.md §5's closed-loop metrics over sampled time series;
 //! - [`simulation`]: a policy in lockstep with the in-process physics crate, and a one-motor ABSMC rig, the
 //!   reference loops of the tests, examples and benchmarks;
 //! - [`bench_cli`]: the `optimize-bench` tool behind the binary;
@@ -21,9 +20,11 @@
 
 pub mod absmc;
 pub mod bench_cli;
-pub mod metrics;
 pub mod policy;
 pub mod rollout;
 pub mod service;
 pub mod simulation;
 pub mod zenoh_files;
+
+/// SPEC.md §5's metrics live in their own crate, shared with the orchestrator.
+pub use vsj_metrics as metrics;

@@ -258,14 +258,10 @@ pub fn write_summary(path: &Path, cases: &[&Case]) -> Result<serde_json::Value> 
     let fixed = cases.iter().find(|c| c.name == "fixed");
     let soft = cases.iter().find(|c| c.name == "soft-grasp");
     if let (Some(f), Some(s)) = (fixed, soft) {
-        let relative: BTreeMap<&str, f64> = metrics::NAMES
+        let relative: BTreeMap<&str, f64> = s
+            .metrics
             .iter()
-            .map(|m| {
-                (
-                    *m,
-                    metrics::get(&s.metrics, m) / metrics::get(&f.metrics, m),
-                )
-            })
+            .map(|(metric, soft)| (metric.name(), soft / f.metrics.get(metric)))
             .collect();
         summary["relative"] = json!(relative);
     }

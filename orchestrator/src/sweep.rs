@@ -24,7 +24,7 @@ use crate::app::Network;
 use crate::fmu::{self, Slave};
 use crate::link::{self, Controller};
 use crate::lockstep::{self, Wiring};
-use crate::metrics::{self, Metrics};
+use crate::metrics::{self, Metric, Metrics};
 use crate::process::{spawn_controller_with, ChildGuard};
 use crate::record::Trajectory;
 use crate::scenario::{OnFailure, ParameterValue, Scenario};
@@ -678,7 +678,7 @@ fn write_csv(path: &Path, axes: &[Axis], runs: &[RunResult]) -> Result<()> {
     let mut header: Vec<String> = vec!["run".into(), "run_id".into()];
     header.extend(axes.iter().map(Axis::column));
     header.push("policy".into());
-    header.extend(metrics::NAMES.iter().map(|m| m.to_string()));
+    header.extend(Metric::ALL.iter().map(|m| m.name().to_string()));
     header.extend(["wall_s".to_string(), "error".to_string()]);
     w.write_record(&header)?;
     for r in runs {
@@ -686,12 +686,8 @@ fn write_csv(path: &Path, axes: &[Axis], runs: &[RunResult]) -> Result<()> {
         row.extend(r.values.iter().map(|v| v.to_string()));
         row.push(r.policy.clone());
         match &r.metrics {
-            Ok(m) => row.extend(
-                metrics::NAMES
-                    .iter()
-                    .map(|n| metrics::get(m, n).to_string()),
-            ),
-            Err(_) => row.extend(metrics::NAMES.iter().map(|_| String::new())),
+            Ok(m) => row.extend(m.iter().map(|(_, v)| v.to_string())),
+            Err(_) => row.extend(Metric::ALL.iter().map(|_| String::new())),
         }
         row.push(format!("{:.4}", r.wall_s));
         row.push(r.metrics.as_ref().err().cloned().unwrap_or_default());
@@ -720,11 +716,11 @@ fn aggregate(runs: &[RunResult], policies: &[String]) -> serde_json::Value {
             .filter_map(|r| r.metrics.as_ref().ok())
             .collect();
         let mut by_metric = serde_json::Map::new();
-        for name in metrics::NAMES {
-            let mut v: Vec<f64> = ok.iter().map(|m| metrics::get(m, name)).collect();
+        for metric in Metric::ALL {
+            let mut v: Vec<f64> = ok.iter().map(|m| m.get(metric)).collect();
             v.sort_by(f64::total_cmp);
             by_metric.insert(
-                name.into(),
+                metric.name().into(),
                 if v.is_empty() {
                     serde_json::Value::Null
                 } else {
@@ -746,16 +742,15 @@ fn write_plot(path: &Path, axis: &Axis, runs: &[RunResult], policies: &[String])
     const COLORS: [RGBColor; 2] = [RGBColor(200, 40, 40), RGBColor(30, 90, 200)];
     let panels = [
         (
-            "base_rate_p2p",
+            Metric::BaseRateP2p,
             "base-rate peak-to-peak after the impact",
-            "rad/s",
         ),
-        ("joint_rate_rms", "joint-rate RMS, last second", "rad/s"),
+        (Metric::JointRateRms, "joint-rate RMS, last second"),
     ];
     let root = BitMapBackend::new(path, (1000, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
     let areas = root.split_evenly((panels.len(), 1));
-    for (area, (metric, title, unit)) in areas.iter().zip(panels) {
+    for (area, (metric, title)) in areas.iter().zip(panels) {
         let series: Vec<(&String, Vec<(f64, f64)>)> = policies
             .iter()
             .map(|p| {
@@ -766,7 +761,7 @@ fn write_plot(path: &Path, axis: &Axis, runs: &[RunResult], policies: &[String])
                         r.metrics
                             .as_ref()
                             .ok()
-                            .map(|m| (r.values[0], metrics::get(m, metric)))
+                            .map(|m| (r.values[0], m.get(metric)))
                     })
                     .filter(|(x, y)| x.is_finite() && y.is_finite())
                     .collect();
@@ -801,7 +796,7 @@ fn write_plot(path: &Path, axis: &Axis, runs: &[RunResult], policies: &[String])
         chart
             .configure_mesh()
             .x_desc(axis.column())
-            .y_desc(format!("{metric} [{unit}]"))
+            .y_desc(format!("{metric} [{}]", metric.unit()))
             .draw()
             .map_err(|e| anyhow!("{e}"))?;
         for (i, (policy, pts)) in series.iter().enumerate() {

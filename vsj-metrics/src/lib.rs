@@ -1,8 +1,16 @@
-//! The closed-loop metrics of SPEC.md §5, as pure functions over sampled time series (one sample per
-//! communication point, `t` ascending).
+//! The closed-loop metrics of SPEC.md §5 (`peak_base_rate`, `base_rate_p2p`, `residual_base_osc`,
+//! `joint_rate_rms`, `max_stiffness_rate`), as pure functions over sampled time series (one sample
+//! per communication point, `t` ascending), with [`Metric`] naming each one.
+//!
+//! The controller's closed-loop tests and the orchestrator both compute them here, so a figure means
+//! the same everywhere. The crate reads no files and knows nothing of FMUs, Zenoh or the plant: the
+//! caller hands it the signals and the impact window (see [`impact_window`] to find it from a
+//! sampled contact flag).
 //!
 //! Windows are closed intervals on the sample times: a sample at exactly `t0 + duration` or exactly
 //! `T - 1 s` belongs to the window.
+
+#![deny(missing_docs)]
 
 use serde::{Deserialize, Serialize};
 
@@ -149,6 +157,100 @@ impl Metrics {
     }
 }
 
+/// One of SPEC.md §5's metrics.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Metric {
+    /// max |omega0| for t >= t0, rad/s
+    PeakBaseRate,
+    /// peak-to-peak of omega0 over [t0 + duration, T], rad/s
+    BaseRateP2p,
+    /// std of omega0 over the last second, rad/s
+    ResidualBaseOsc,
+    /// RMS of qd_i over the last second, all joints pooled, rad/s
+    JointRateRms,
+    /// max |dk/dt| between samples, N m/(rad s)
+    MaxStiffnessRate,
+}
+
+impl Metric {
+    /// Every metric, in SPEC.md §5's order.
+    pub const ALL: [Metric; 5] = [
+        Metric::PeakBaseRate,
+        Metric::BaseRateP2p,
+        Metric::ResidualBaseOsc,
+        Metric::JointRateRms,
+        Metric::MaxStiffnessRate,
+    ];
+
+    /// The metric's name in `summary.json` and the CSVs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Metric::PeakBaseRate => "peak_base_rate",
+            Metric::BaseRateP2p => "base_rate_p2p",
+            Metric::ResidualBaseOsc => "residual_base_osc",
+            Metric::JointRateRms => "joint_rate_rms",
+            Metric::MaxStiffnessRate => "max_stiffness_rate",
+        }
+    }
+
+    /// The unit of its values.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Metric::MaxStiffnessRate => "N m/(rad s)",
+            _ => "rad/s",
+        }
+    }
+}
+
+impl std::fmt::Display for Metric {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Metric {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Metric::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| format!("unknown metric {s:?}"))
+    }
+}
+
+impl Metrics {
+    /// The value of `metric`.
+    pub fn get(&self, metric: Metric) -> f64 {
+        match metric {
+            Metric::PeakBaseRate => self.peak_base_rate,
+            Metric::BaseRateP2p => self.base_rate_p2p,
+            Metric::ResidualBaseOsc => self.residual_base_osc,
+            Metric::JointRateRms => self.joint_rate_rms,
+            Metric::MaxStiffnessRate => self.max_stiffness_rate,
+        }
+    }
+
+    /// Every metric with its value, in SPEC.md §5's order.
+    pub fn iter(&self) -> impl Iterator<Item = (Metric, f64)> + '_ {
+        Metric::ALL.into_iter().map(|m| (m, self.get(m)))
+    }
+}
+
+/// The impact window `(t0, duration)`, s, from a contact flag sampled at `time` (non-zero while in
+/// contact): from the first sample in contact to the sample after the last one. Without contact it
+/// is `(time[0], 0)`.
+pub fn impact_window(time: &[f64], contact: &[f64]) -> (f64, f64) {
+    let first = contact.iter().position(|&c| c != 0.0);
+    let last = contact.iter().rposition(|&c| c != 0.0);
+    match (first, last) {
+        (Some(a), Some(b)) => {
+            let end = time.get(b + 1).copied().unwrap_or(time[b]);
+            (time[a], end - time[a])
+        }
+        _ => (time.first().copied().unwrap_or(0.0), 0.0),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -219,5 +321,49 @@ mod tests {
         assert!((m.joint_rate_rms - 0.5).abs() < 1e-12);
         assert!((m.max_stiffness_rate - 100.0).abs() < 1e-6);
         assert!(m.residual_base_osc > 0.0 && m.residual_base_osc < 0.1);
+    }
+
+    #[test]
+    fn metrics_are_named_and_read_by_their_enum() {
+        let m = Metrics {
+            peak_base_rate: 1.0,
+            base_rate_p2p: 2.0,
+            residual_base_osc: 3.0,
+            joint_rate_rms: 4.0,
+            max_stiffness_rate: 5.0,
+        };
+        // summary.json writes the struct with serde: its keys must be the metrics' names.
+        let json = serde_json::to_value(m).unwrap();
+        assert_eq!(json.as_object().unwrap().len(), Metric::ALL.len());
+        for (metric, value) in m.iter() {
+            assert_eq!(metric.name().parse::<Metric>(), Ok(metric));
+            assert_eq!(json[metric.name()], value, "{metric}");
+        }
+        assert_eq!(
+            m.iter().map(|(_, v)| v).collect::<Vec<_>>(),
+            [1.0, 2.0, 3.0, 4.0, 5.0]
+        );
+        assert!("peak".parse::<Metric>().is_err());
+    }
+
+    #[test]
+    fn the_impact_window_comes_from_contact() {
+        let time: Vec<f64> = (0..=500).map(|i| i as f64 * 0.01).collect();
+        let contact: Vec<f64> = time
+            .iter()
+            .map(|&t| {
+                if (2.0 - 1e-9..2.1 - 1e-9).contains(&t) {
+                    1.0
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let (t0, d) = impact_window(&time, &contact);
+        assert!(
+            (t0 - 2.0).abs() < 1e-12 && (d - 0.1).abs() < 1e-12,
+            "{t0} {d}"
+        );
+        assert_eq!(impact_window(&time, &vec![0.0; time.len()]), (0.0, 0.0));
     }
 }
