@@ -11,22 +11,23 @@ use controller::policy::{
     FixedStiffness, FixedStiffnessConfig, Policy, SoftGrasp, SoftGraspConfig,
 };
 use controller::rollout::{RolloutConfig, StiffnessRollout};
-use controller::simulation::run_closed_loop;
+use controller::simulation::{plant_state, run_closed_loop};
 use criterion::{criterion_group, Criterion};
-use vsj_dynamics::{Outputs, Params, StiffnessMode};
+use vsj_dynamics::{Params, StiffnessMode};
+use vsj_protocol::PlantState;
 
 /// The plant 0.2 s after the impact ended (fixed stiffness, braked): joints and base ringing.
-fn post_impact_state() -> Outputs {
+fn post_impact_state() -> PlantState {
     let params = Params {
         stiffness_mode: StiffnessMode::Direct,
         ..Params::default()
     };
     let mut fixed = FixedStiffness::new(FixedStiffnessConfig::default()).unwrap();
     let samples = run_closed_loop(&mut fixed, params, 230, 0.01).unwrap();
-    samples.last().unwrap().outputs.clone()
+    plant_state(&samples.last().unwrap().outputs)
 }
 
-fn warm_policy(state: &Outputs) -> SoftGrasp {
+fn warm_policy(state: &PlantState) -> SoftGrasp {
     let mut policy = SoftGrasp::new(SoftGraspConfig::default()).unwrap();
     policy.step(2.0, 0.01, true, state).unwrap(); // the contact latches the brakes
     policy.step(2.1, 0.01, false, state).unwrap(); // the first solve initialises the population

@@ -11,12 +11,11 @@
 //!   reference loops of the tests, examples and benchmarks;
 //! - [`bench_cli`]: the `optimize-bench` tool behind the binary;
 //! - [`service`]: the Zenoh service (SPEC.md §3) around the policies;
-//! - [`zenoh_files`]: a check that the files a Zenoh config names (certificates, keys, passwords) can be read.
 //!
 //! The algorithm modules do no transport, files or logging, and read no clock except the optimiser's solve
 //! timing; only [`service`] talks Zenoh.
 
-#![warn(missing_docs)]
+#![deny(missing_docs)]
 
 pub mod absmc;
 pub mod bench_cli;
@@ -24,7 +23,6 @@ pub mod policy;
 pub mod rollout;
 pub mod service;
 pub mod simulation;
-pub mod zenoh_files;
 
 /// SPEC.md §5's metrics live in their own crate, shared with the orchestrator.
 pub use vsj_metrics as metrics;

@@ -5,6 +5,8 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 use controller::bench_cli::{self, AlgorithmArg, BenchRequest, FunctionArg};
 use controller::service;
+use vsj_protocol::keys::Scope;
+use vsj_protocol::PolicyKind;
 
 #[derive(Parser)]
 #[command(
@@ -21,21 +23,14 @@ struct Cli {
     /// serve only the runs whose id starts with PREFIX (one member of a sweep's controller pool)
     #[arg(long, value_name = "PREFIX", conflicts_with = "run")]
     run_prefix: Option<String>,
-    /// Zenoh endpoint to listen on (repeatable)
-    #[arg(long)]
-    listen: Vec<String>,
-    /// Zenoh endpoint to connect to (repeatable)
-    #[arg(long)]
-    connect: Vec<String>,
-    /// a Zenoh JSON5 config that overrides the endpoint options
-    #[arg(long)]
-    zenoh_config: Option<std::path::PathBuf>,
+    #[command(flatten)]
+    zenoh: vsj_zenoh::ZenohArgs,
     /// policy and optimiser settings (TOML: [soft_grasp], [fixed])
     #[arg(long)]
     config: Option<std::path::PathBuf>,
-    /// soft-grasp or fixed
+    /// the policy of every run without per-run settings: soft-grasp or fixed
     #[arg(long, default_value = "soft-grasp")]
-    policy: service::PolicyKind,
+    policy: PolicyKind,
     /// largest step request accepted, bytes; larger ones are refused with code `length`
     #[arg(long, value_name = "BYTES", default_value_t = service::Limits::default().max_payload)]
     max_payload: usize,
@@ -60,6 +55,13 @@ enum Command {
         /// bytes per reply
         #[arg(long, default_value_t = 128)]
         reply_bytes: usize,
+    },
+    /// Solve times of the soft-grasp policy over the paper's scenario (direct mode), in process:
+    /// prints `{"solves", "p50_us", "p99_us", "mean_us"}` as JSON (`orchestrator bench` reads it).
+    SolveBench {
+        /// closed-loop runs of the 5 s scenario
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
     },
     /// Benchmark CDEOLOC against DE/rand/1/bin on a standard test function.
     OptimizeBench {
@@ -88,9 +90,9 @@ fn serve(cli: &Cli) -> anyhow::Result<()> {
         vsj_protocol::keys::validate_run(run).map_err(anyhow::Error::msg)?;
     }
     let scope = match (&cli.run, &cli.run_prefix) {
-        (Some(run), _) => service::Scope::Run(run),
-        (None, Some(prefix)) => service::Scope::Prefix(prefix),
-        (None, None) => service::Scope::All,
+        (Some(run), _) => Scope::Run(run),
+        (None, Some(prefix)) => Scope::Prefix(prefix),
+        (None, None) => Scope::All,
     };
     let settings = match &cli.config {
         Some(path) => service::Settings::load(path)?,
@@ -111,9 +113,7 @@ fn serve(cli: &Cli) -> anyhow::Result<()> {
     let flag = stop.clone();
     ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed))
         .context("installing the signal handler")?;
-    let config = service::zenoh_config(&cli.listen, &cli.connect, cli.zenoh_config.as_deref())?;
-    let session = zenoh::Wait::wait(zenoh::open(config))
-        .map_err(|e| anyhow::anyhow!("opening the Zenoh session: {e}"))?;
+    let session = vsj_zenoh::open(cli.zenoh.config()?)?;
     let status = service::serve_scope(&session, svc, workers, scope, stop)?;
     eprintln!(
         "controller-svc: stopping ({} requests served, {} refused, {} runs active)",
@@ -131,11 +131,24 @@ fn main() -> anyhow::Result<()> {
         let flag = stop.clone();
         ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed))
             .context("installing the signal handler")?;
-        let config = service::zenoh_config(&cli.listen, &cli.connect, cli.zenoh_config.as_deref())?;
-        let session = zenoh::Wait::wait(zenoh::open(config))
-            .map_err(|e| anyhow::anyhow!("opening the Zenoh session: {e}"))?;
+        let session = vsj_zenoh::open(cli.zenoh.config()?)?;
         service::echo(&session, reply_bytes, stop)?;
         std::process::exit(0);
+    }
+    if let Some(Command::SolveBench { runs }) = cli.command {
+        let solves = controller::simulation::solve_times(runs)?;
+        let quantile = |p| vsj_metrics::stats::quantile(&solves, p).unwrap_or(f64::NAN);
+        let mean = solves.iter().sum::<f64>() / solves.len().max(1) as f64;
+        println!(
+            "{}",
+            serde_json::json!({
+                "solves": solves.len(),
+                "p50_us": quantile(0.5),
+                "p99_us": quantile(0.99),
+                "mean_us": mean,
+            })
+        );
+        return Ok(());
     }
     let Some(Command::OptimizeBench {
         function,

@@ -15,13 +15,11 @@ use std::time::Instant;
 use cdeoloc::{Bounds, Cdeoloc, CdeolocConfig};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
-use vsj_dynamics::{Outputs, ParamError, Params, StiffnessMap, StiffnessMode};
+use vsj_dynamics::{ParamError, Params, StiffnessMap, StiffnessMode};
+use vsj_protocol::{PlantState, StateError};
 
 use crate::absmc::{Absmc, AbsmcConfig, AbsmcError};
-use crate::rollout::{
-    validate_measurement, MeasurementError, RolloutConfig, RolloutError, RolloutTail,
-    StiffnessRollout,
-};
+use crate::rollout::{RolloutConfig, RolloutError, RolloutTail, StiffnessRollout};
 
 /// Optimiser statistics of one control step: the wire type itself (SPEC.md §3 `OptimizerStats`),
 /// so that the service forwards it unchanged.
@@ -51,16 +49,17 @@ pub trait Policy {
     /// Forgets everything learned; the next step behaves like the first of a run.
     fn reset(&mut self);
 
-    /// The command for `[t, t + dt)` (s), from the state measured at `t` and whether the impact is in contact.
+    /// The command for `[t, t + dt)` (s), from the state measured at `t` (the wire's [`PlantState`], as a
+    /// request carries it) and whether the impact is in contact.
     ///
-    /// A measurement with a wrong vector length or a non-finite value, or a bad `t`/`dt`, is refused with a
-    /// typed error and leaves the policy as it was.
+    /// A state with a wrong vector length, a non-finite value where the policy uses it, or a bad `t`/`dt`,
+    /// is refused with a typed error and leaves the policy as it was.
     fn step(
         &mut self,
         t: f64,
         dt: f64,
         contact: bool,
-        measured: &Outputs,
+        measured: &PlantState,
     ) -> Result<Command, PolicyError>;
 }
 
@@ -69,7 +68,7 @@ pub trait Policy {
 pub enum PolicyError {
     /// The measured state is unusable.
     #[error(transparent)]
-    Measurement(#[from] MeasurementError),
+    Measurement(#[from] StateError),
     /// `t` is not finite or `dt` is not finite and > 0.
     #[error("bad step time: t = {t} s, dt = {dt} s (t must be finite, dt finite and > 0)")]
     Time {
@@ -337,16 +336,28 @@ impl Actuation {
         }
     }
 
-    fn check_step(&self, t: f64, dt: f64, measured: &Outputs) -> Result<(), PolicyError> {
+    fn check_step(&self, t: f64, dt: f64, measured: &PlantState) -> Result<(), PolicyError> {
         if !(t.is_finite() && dt.is_finite() && dt > 0.0) {
             return Err(PolicyError::Time { t, dt });
         }
-        validate_measurement(self.n(), measured)?;
+        measured.check_lengths(Some(self.n()))?;
+        // What the main motors and ABSMC read; the rollout checks the whole state it converts.
+        for (name, values) in [
+            ("q", &measured.q),
+            ("theta_d", &measured.theta_d),
+            ("theta_d_dot", &measured.theta_d_dot),
+            ("theta_r", &measured.theta_r),
+            ("theta_r_dot", &measured.theta_r_dot),
+        ] {
+            if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+                return Err(StateError::NonFinite(format!("{name}[{i}]")).into());
+            }
+        }
         Ok(())
     }
 
     /// Main-motor commands: the PD hold before the first contact, brakes from then on (latched).
-    fn main_motors(&mut self, contact: bool, measured: &Outputs) -> (Vec<f64>, Vec<bool>) {
+    fn main_motors(&mut self, contact: bool, measured: &PlantState) -> (Vec<f64>, Vec<bool>) {
         self.braked |= contact;
         let n = self.n();
         if self.braked {
@@ -368,7 +379,7 @@ impl Actuation {
         &mut self,
         dt: f64,
         k_desired: &[f64],
-        measured: &Outputs,
+        measured: &PlantState,
     ) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>), PolicyError> {
         let n = self.n();
         let theta_r_desired: Vec<f64> = k_desired
@@ -419,7 +430,7 @@ impl Policy for FixedStiffness {
         t: f64,
         dt: f64,
         contact: bool,
-        measured: &Outputs,
+        measured: &PlantState,
     ) -> Result<Command, PolicyError> {
         self.actuation.check_step(t, dt, measured)?;
         let (tau_d, brake) = self.actuation.main_motors(contact, measured);
@@ -476,7 +487,7 @@ impl SoftGrasp {
 
     /// The search box of the next solve for the measured state: `[k_min, k_max]` in direct mode, the stiffness
     /// reachable within the horizon in motor mode (see [`reachable_stiffness`]).
-    pub fn search_bounds(&self, measured: &Outputs) -> Result<Bounds, PolicyError> {
+    pub fn search_bounds(&self, measured: &PlantState) -> Result<Bounds, PolicyError> {
         let map = &self.actuation.map;
         match self.config.mode {
             StiffnessMode::Direct => {
@@ -526,7 +537,7 @@ impl Policy for SoftGrasp {
         t: f64,
         dt: f64,
         contact: bool,
-        measured: &Outputs,
+        measured: &PlantState,
     ) -> Result<Command, PolicyError> {
         self.actuation.check_step(t, dt, measured)?;
         let (tau_d, brake) = self.actuation.main_motors(contact, measured);
@@ -614,11 +625,11 @@ pub fn reachable_stiffness(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::simulation::run_closed_loop;
+    use crate::simulation::{plant_state, run_closed_loop};
     use vsj_dynamics::Plant;
 
-    fn measured_at_rest() -> Outputs {
-        Plant::new(Params::default(), 0.0).unwrap().outputs()
+    fn measured_at_rest() -> PlantState {
+        plant_state(&Plant::new(Params::default(), 0.0).unwrap().outputs())
     }
 
     #[test]
@@ -719,16 +730,16 @@ mod tests {
         short.theta_r.truncate(1);
         assert!(matches!(
             policy.step(0.0, 0.01, false, &short),
-            Err(PolicyError::Measurement(MeasurementError::Length {
-                name: "theta_r",
+            Err(PolicyError::Measurement(StateError::Length {
+                field: "theta_r",
                 ..
             }))
         ));
         let mut nan = good.clone();
-        nan.qd[0] = f64::NAN;
+        nan.theta_d[0] = f64::NAN;
         assert!(matches!(
             policy.step(0.0, 0.01, true, &nan),
-            Err(PolicyError::Measurement(MeasurementError::NonFinite { .. }))
+            Err(PolicyError::Measurement(StateError::NonFinite(_)))
         ));
         assert!(matches!(
             policy.step(0.0, 0.0, false, &good),
@@ -774,7 +785,9 @@ mod tests {
         for j in 0..1000 {
             let t = j as f64 * 0.01;
             let out = plant.outputs();
-            let command = policy.step(t, 0.01, out.contact, &out).unwrap();
+            let command = policy
+                .step(t, 0.01, out.contact, &plant_state(&out))
+                .unwrap();
             assert_eq!(command.brake, vec![false; 2]);
             let inputs = plant.inputs_mut();
             inputs.tau_d.clone_from(&command.tau_d);

@@ -20,7 +20,8 @@ use std::sync::Mutex;
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
-use vsj_dynamics::{Drive, Model, Outputs, ParamError, Params, StiffnessMode, Workspace};
+use vsj_dynamics::{Drive, Model, ParamError, Params, StiffnessMode, Workspace};
+use vsj_protocol::{PlantState, StateError};
 
 /// Which samples of the rollout the cost aggregates.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -141,28 +142,7 @@ pub enum RolloutError {
     WeightSum(f64),
     /// The measured state is unusable.
     #[error(transparent)]
-    Measurement(#[from] MeasurementError),
-}
-
-/// A measured plant state that cannot be used.
-#[derive(Clone, Debug, PartialEq, Error)]
-pub enum MeasurementError {
-    /// A per-joint vector has the wrong length.
-    #[error("measured {name} has {actual} entries, expected one per joint ({expected})")]
-    Length {
-        /// Field name (SPEC.md §3 PlantState).
-        name: &'static str,
-        /// n
-        expected: usize,
-        /// given
-        actual: usize,
-    },
-    /// A measured value is NaN or infinite.
-    #[error("measured {name} is not finite")]
-    NonFinite {
-        /// Field name, with the joint index for vectors (`q[1]`, zero-based as in PlantState).
-        name: String,
-    },
+    Measurement(#[from] StateError),
 }
 
 impl RolloutConfig {
@@ -194,58 +174,6 @@ pub fn validate_weights(weights: &[f64], n: usize) -> Result<(), RolloutError> {
     let sum: f64 = weights.iter().sum();
     if (sum - 1.0).abs() > 1e-9 {
         return Err(RolloutError::WeightSum(sum));
-    }
-    Ok(())
-}
-
-/// Checks that `measured` has one entry per joint in every vector and only finite numbers.
-pub fn validate_measurement(n: usize, measured: &Outputs) -> Result<(), MeasurementError> {
-    let vectors: [(&'static str, &Vec<f64>); 10] = [
-        ("q", &measured.q),
-        ("qd", &measured.qd),
-        ("theta_d", &measured.theta_d),
-        ("theta_d_dot", &measured.theta_d_dot),
-        ("theta_r", &measured.theta_r),
-        ("theta_r_dot", &measured.theta_r_dot),
-        ("k", &measured.k),
-        ("deflection", &measured.deflection),
-        ("tau_spring", &measured.tau_spring),
-        ("tau_R", &measured.tau_resist),
-    ];
-    for (name, values) in vectors {
-        if values.len() != n {
-            return Err(MeasurementError::Length {
-                name,
-                expected: n,
-                actual: values.len(),
-            });
-        }
-        if let Some(i) = values.iter().position(|v| !v.is_finite()) {
-            return Err(MeasurementError::NonFinite {
-                name: format!("{name}[{i}]"),
-            });
-        }
-    }
-    let scalars = [
-        ("base_x", measured.base_x),
-        ("base_y", measured.base_y),
-        ("base_theta", measured.base_theta),
-        ("base_vx", measured.base_vx),
-        ("base_vy", measured.base_vy),
-        ("base_omega", measured.base_omega),
-        ("ee_x", measured.ee_x),
-        ("ee_y", measured.ee_y),
-        ("ee_vx", measured.ee_vx),
-        ("ee_vy", measured.ee_vy),
-        ("momentum_px", measured.momentum_px),
-        ("momentum_py", measured.momentum_py),
-        ("momentum_l", measured.momentum_l),
-        ("energy", measured.energy),
-    ];
-    for (name, value) in scalars {
-        if !value.is_finite() {
-            return Err(MeasurementError::NonFinite { name: name.into() });
-        }
     }
     Ok(())
 }
@@ -318,12 +246,13 @@ impl StiffnessRollout {
         &self.start
     }
 
-    /// Takes the rollouts' start state from a measurement, with the main-motor rotors at rest (braked).
-    /// Refuses wrong lengths and non-finite values, leaving the previous start state in place.
-    pub fn set_state(&mut self, measured: &Outputs) -> Result<(), MeasurementError> {
+    /// Takes the rollouts' start state from a measurement (the one conversion of a wire state into the
+    /// physics state), with the main-motor rotors at rest (braked). Refuses wrong lengths and non-finite
+    /// values, leaving the previous start state in place.
+    pub fn set_state(&mut self, measured: &PlantState) -> Result<(), StateError> {
         let lay = self.model.layout;
         let n = lay.n;
-        validate_measurement(n, measured)?;
+        measured.validate(Some(n))?;
         let y = &mut self.start;
         y[0] = measured.base_x;
         y[1] = measured.base_y;
@@ -437,7 +366,7 @@ mod tests {
     use vsj_dynamics::Plant;
 
     /// A post-impact measurement: the reference plant in direct mode, braked from the impact on, at `t`.
-    pub(crate) fn post_impact_outputs(t_end: f64) -> Outputs {
+    pub(crate) fn post_impact_outputs(t_end: f64) -> PlantState {
         let params = Params {
             stiffness_mode: StiffnessMode::Direct,
             ..Params::default()
@@ -449,7 +378,7 @@ mod tests {
             plant.inputs_mut().brake.fill(t >= 2.0 - 1e-9);
             plant.advance(0.01).unwrap();
         }
-        plant.outputs()
+        crate::simulation::plant_state(&plant.outputs())
     }
 
     #[test]
@@ -510,8 +439,8 @@ mod tests {
         short.qd.pop();
         assert_eq!(
             rollout.set_state(&short),
-            Err(MeasurementError::Length {
-                name: "qd",
+            Err(StateError::Length {
+                field: "qd",
                 expected: 2,
                 actual: 1
             })
@@ -520,9 +449,7 @@ mod tests {
         nan.theta_r[1] = f64::NAN;
         assert_eq!(
             rollout.set_state(&nan),
-            Err(MeasurementError::NonFinite {
-                name: "theta_r[1]".into()
-            })
+            Err(StateError::NonFinite("theta_r[1]".into()))
         );
         let mut nan = good.clone();
         nan.base_omega = f64::INFINITY;

@@ -3,6 +3,7 @@
 
 use thiserror::Error;
 use vsj_dynamics::{Outputs, Params, Plant, StepError};
+use vsj_protocol::PlantState;
 
 use crate::metrics::Trajectory;
 use crate::policy::{Command, Policy, PolicyError};
@@ -58,7 +59,7 @@ pub fn run_closed_loop(
         let t = j as f64 * dt;
         let outputs = plant.outputs();
         let command = policy
-            .step(t, dt, outputs.contact, &outputs)
+            .step(t, dt, outputs.contact, &plant_state(&outputs))
             .map_err(|source| SimulationError::Policy { t, source })?;
         let inputs = plant.inputs_mut();
         inputs.tau_d.clone_from(&command.tau_d);
@@ -80,6 +81,58 @@ pub fn run_closed_loop(
         command: None,
     });
     Ok(samples)
+}
+
+/// The wire state of the plant's outputs: what an orchestrator would send for them (SPEC.md §3:
+/// every output under the field of the same name). This is the in-process loop's one conversion.
+pub fn plant_state(outputs: &Outputs) -> PlantState {
+    PlantState {
+        base_x: outputs.base_x,
+        base_y: outputs.base_y,
+        base_theta: outputs.base_theta,
+        base_vx: outputs.base_vx,
+        base_vy: outputs.base_vy,
+        base_omega: outputs.base_omega,
+        q: outputs.q.clone(),
+        qd: outputs.qd.clone(),
+        theta_d: outputs.theta_d.clone(),
+        theta_d_dot: outputs.theta_d_dot.clone(),
+        theta_r: outputs.theta_r.clone(),
+        theta_r_dot: outputs.theta_r_dot.clone(),
+        k: outputs.k.clone(),
+        deflection: outputs.deflection.clone(),
+        tau_spring: outputs.tau_spring.clone(),
+        tau_R: outputs.tau_resist.clone(),
+        ee_x: outputs.ee_x,
+        ee_y: outputs.ee_y,
+        ee_vx: outputs.ee_vx,
+        ee_vy: outputs.ee_vy,
+        momentum_px: outputs.momentum_px,
+        momentum_py: outputs.momentum_py,
+        momentum_l: outputs.momentum_l,
+        energy: outputs.energy,
+    }
+}
+
+/// The solve time of every CDEOLOC solve (us) of `runs` closed-loop runs of the paper's scenario in
+/// direct mode (5 s at 10 ms, the impact at 2 s) with the default soft-grasp settings.
+pub fn solve_times(runs: usize) -> Result<Vec<f64>, SimulationError> {
+    let params = Params {
+        stiffness_mode: vsj_dynamics::StiffnessMode::Direct,
+        ..Params::default()
+    };
+    let mut solves = vec![];
+    for _ in 0..runs {
+        let mut policy = crate::policy::SoftGrasp::new(crate::policy::SoftGraspConfig::default())
+            .expect("the default settings are valid");
+        let samples = run_closed_loop(&mut policy, params.clone(), 500, 0.01)?;
+        solves.extend(
+            samples
+                .iter()
+                .filter_map(|s| s.command.as_ref()?.stats.map(|st| f64::from(st.solve_us))),
+        );
+    }
+    Ok(solves)
 }
 
 /// The metric signals of a run.

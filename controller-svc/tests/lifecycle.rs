@@ -41,7 +41,7 @@ fn start(args: &[&str]) -> (Proc, zenoh::Session) {
         assert!(Instant::now() < deadline, "controller-svc did not listen");
         std::thread::sleep(Duration::from_millis(5));
     }
-    let config = controller::service::zenoh_config(&[], &[endpoint], None).unwrap();
+    let config = vsj_zenoh::config(&[], &[endpoint], None).unwrap();
     (proc, zenoh::open(config).wait().unwrap())
 }
 

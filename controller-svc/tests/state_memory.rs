@@ -62,8 +62,8 @@ fn wave(service: &mut Service, prefix: &str, now: Instant) {
             };
             let bytes = codec::encode(&request, Encoding::Bincode).unwrap();
             match service.handle_at(&run, &bytes, Encoding::Bincode, now) {
-                Answer::Reply { .. } => {}
-                Answer::Refuse { error, .. } => panic!("{run} seq {seq}: {}", error.error),
+                Answer::Reply(_) => {}
+                Answer::Refuse(refusal) => panic!("{run} seq {seq}: {}", refusal.error),
             }
         }
     }

@@ -39,8 +39,7 @@ pub fn check_text(text: &str) {
                 (steps as f64 - exact).abs() <= 1e-6 * exact.max(1.0),
                 "{e:?}: steps() = {steps}, but (stop - start) / step = {exact}"
             );
-            assert!(["soft-grasp", "fixed"].contains(&s.controller.policy.as_str()));
-            assert!(["bincode", "json"].contains(&s.controller.encoding.as_str()));
+            // policy and encoding are enums: a scenario cannot hold an unknown one
             assert!(s.controller.timeout_ms > 0);
             for (name, value) in &s.parameters {
                 if let ParameterValue::Real(v) = value {
@@ -67,7 +66,15 @@ pub fn check_text(text: &str) {
                 );
             }
         }
-        Err(ScenarioError::Invalid { message, .. }) => assert!(!message.is_empty()),
+        Err(ScenarioError::Invalid { message, .. }) => {
+            assert!(!message.is_empty());
+            // A value error names its key's line when the key is in the text.
+            if let Some(rest) = message.strip_prefix("line ") {
+                let digits = rest.find(|c: char| !c.is_ascii_digit()).unwrap_or(rest.len());
+                let line: usize = rest[..digits].parse().expect("a line number");
+                assert!(line >= 1 && line <= text.split('\n').count(), "{message}");
+            }
+        }
         Err(ScenarioError::Read { .. }) => panic!("parse never reads a file"),
     }
 }

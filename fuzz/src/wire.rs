@@ -88,8 +88,10 @@ fn check_request(payload: &[u8], encoding: Encoding, joints: Option<usize>) {
             assert_eq!(request.version, VERSION);
             let n = joints.unwrap_or(request.state.q.len());
             assert!(n > 0);
-            for (name, v) in request.state.vectors() {
-                assert_eq!(v.len(), n, "{name}");
+            for field in &vsj_protocol::STATE_FIELDS {
+                if let vsj_protocol::Access::PerJoint { get, .. } = field.access {
+                    assert_eq!(get(&request.state).len(), n, "{}", field.wire);
+                }
             }
             assert!(request.dt > 0.0 && request.dt.is_finite());
             assert!(request.t.is_finite());

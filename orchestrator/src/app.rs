@@ -1,18 +1,18 @@
 //! The orchestrator's commands, as library functions (the binary only parses arguments).
 
-use crate::fmu::Slave;
-use crate::link::{self, Controller, LinkError};
-use crate::lockstep::{self, Recovery, Resume, Supervisor, Wiring};
+use crate::case::{open_case, ControllerAt};
+use crate::link::LinkError;
+use crate::lockstep::{Resume, Supervisor};
 use crate::metrics::{self, Metrics};
 use crate::process::{spawn_controller, ChildGuard};
 use crate::record::Trajectory;
-use crate::scenario::{OnFailure, Scenario};
+use crate::scenario::{OnFailure, PolicyKind, Scenario};
 use anyhow::{anyhow, bail, Context, Result};
 use serde_json::json;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
-use vsj_protocol::codec::Encoding;
+use vsj_zenoh::ZenohArgs;
 
 /// The master's side of a resume: it reports on stderr, and restarts a controller it spawned
 /// itself when that controller exited or stopped answering.
@@ -68,10 +68,10 @@ pub enum ControllerMode {
 /// Network options shared by the commands.
 #[derive(Clone, Debug, Default)]
 pub struct Network {
+    /// the `{run}` of the keys
     pub run: String,
-    pub listen: Vec<String>,
-    pub connect: Vec<String>,
-    pub zenoh_config: Option<PathBuf>,
+    /// the endpoints, or a Zenoh config file
+    pub zenoh: ZenohArgs,
 }
 
 /// The result of one case.
@@ -93,7 +93,8 @@ fn write_settings(dir: &Path, scenario: &Scenario) -> Result<Option<PathBuf>> {
     Ok(Some(path))
 }
 
-/// Runs one case (`policy`) and writes `dir/trajectory.csv`; the partial trajectory is kept on failure.
+/// Runs one case (`policy`, or the FMU alone when `mode` is None) and writes
+/// `dir/trajectory.csv`; the partial trajectory is kept on failure.
 pub fn run_case(
     scenario: &Scenario,
     policy: &str,
@@ -103,85 +104,44 @@ pub fn run_case(
     show_progress: bool,
 ) -> Result<Case> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let e = &scenario.experiment;
-    let mut slave = Slave::open(
-        &scenario.fmu.path,
-        policy,
-        &scenario.parameters,
-        e.start,
-        e.stop,
-    )?;
-    let wiring = Wiring::resolve(&slave, &scenario.connections)?;
-    let recovery = Recovery::of(&scenario.controller);
-    if recovery.on_failure == OnFailure::Resume
-        && mode != ControllerMode::None
-        && !slave.can_get_and_set_state()
-    {
-        bail!(
-            "on_failure = \"resume\" needs an FMU that can save and restore its state, and the \
-             modelDescription.xml of {} does not declare canGetAndSetFMUstate=\"true\": use \
-             on_failure = \"abort\"",
-            scenario.fmu.path.display()
-        );
-    }
-    let encoding = if scenario.controller.encoding == "json" {
-        Encoding::Json
-    } else {
-        Encoding::Bincode
-    };
-    let timeout = Duration::from_millis(scenario.controller.timeout_ms);
-    let wait = Duration::from_millis(scenario.controller.wait_ms);
-    let mut _child: Option<ChildGuard> = None;
-    let mut _session = None;
-    let controller = match mode {
+    let mut child: Option<ChildGuard> = None;
+    let session = match mode {
         ControllerMode::None => None,
         ControllerMode::Spawn => {
             let settings = write_settings(dir, scenario)?;
-            let child = spawn_controller(
-                policy,
-                settings.as_deref(),
-                Some(&dir.join("controller.log")),
-            )?;
-            let mut connect = vec![child.endpoint.clone()];
-            connect.extend(net.connect.iter().cloned());
-            let session = link::open(link::zenoh_config(
-                &net.listen,
-                &connect,
-                net.zenoh_config.as_deref(),
-            )?)?;
-            let controller = Controller::connect(
-                &session,
-                &net.run,
-                encoding,
-                timeout,
-                wait.max(Duration::from_secs(10)),
-            );
-            _child = Some(child);
-            let controller = controller.with_context(|| {
-                format!(
-                    "the spawned controller did not come up (see {})",
-                    dir.join("controller.log").display()
-                )
-            })?;
-            _session = Some(session);
-            Some(controller)
+            let log = dir.join("controller.log");
+            let spawned = spawn_controller(policy, settings.as_deref(), Some(&log))?;
+            let mut zenoh = net.zenoh.clone();
+            zenoh.connect.insert(0, spawned.endpoint.clone());
+            child = Some(spawned);
+            Some(vsj_zenoh::open(zenoh.config()?)?)
         }
         ControllerMode::External => {
-            let listen = if net.listen.is_empty() && net.connect.is_empty() {
-                vec!["tcp/127.0.0.1:7447".to_string()]
-            } else {
-                net.listen.clone()
-            };
-            let session = link::open(link::zenoh_config(
-                &listen,
-                &net.connect,
-                net.zenoh_config.as_deref(),
-            )?)?;
-            let controller = Controller::connect(&session, &net.run, encoding, timeout, wait)?;
-            _session = Some(session);
-            Some(controller)
+            let mut zenoh = net.zenoh.clone();
+            if zenoh.listen.is_empty() && zenoh.connect.is_empty() {
+                zenoh.listen = vec!["tcp/127.0.0.1:7447".to_string()];
+            }
+            Some(vsj_zenoh::open(zenoh.config()?)?)
         }
     };
+    let at = session.as_ref().map(|session| ControllerAt {
+        session,
+        run_id: &net.run,
+        settings: None,
+        wait_at_least: if mode == ControllerMode::Spawn {
+            Duration::from_secs(10)
+        } else {
+            Duration::ZERO
+        },
+    });
+    let mut case = open_case(scenario, policy, at).map_err(|e| match &child {
+        Some(_) => e.context(format!(
+            "opening the case (the spawned controller's log is {})",
+            dir.join("controller.log").display()
+        )),
+        None => e,
+    })?;
+    let joints = case.joints().unwrap_or(scenario.connections.joints);
     let bar = if show_progress {
         indicatif::ProgressBar::new(scenario.steps() as u64)
     } else {
@@ -194,18 +154,12 @@ pub fn run_case(
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     bar.set_prefix(policy.to_string());
-    let result = lockstep::run_with(
-        scenario,
-        &net.run,
-        &mut slave,
-        &wiring,
-        controller.as_ref(),
-        &recovery,
+    let result = case.lockstep(scenario).run(
         |k| bar.set_position(k as u64),
         &mut Master {
             policy,
             bar: &bar,
-            child: _child.as_mut(),
+            child: child.as_mut(),
         },
     );
     bar.finish_and_clear();
@@ -213,7 +167,7 @@ pub fn run_case(
     match result {
         Ok(finished) => {
             finished.trajectory.write_csv(&csv)?;
-            let metrics = metrics::of_trajectory(&finished.trajectory, wiring.joints());
+            let metrics = metrics::of_trajectory(&finished.trajectory, joints);
             if !finished.resumes.is_empty() {
                 eprintln!(
                     "{policy}: completed after {} resume(s)",
@@ -248,15 +202,17 @@ pub fn run_case(
 pub fn write_summary(path: &Path, cases: &[&Case]) -> Result<serde_json::Value> {
     let mut by_name = BTreeMap::new();
     for c in cases {
-        let mut entry = serde_json::to_value(&c.metrics)?;
+        let mut entry = serde_json::to_value(c.metrics)?;
         entry["resumes"] = json!(c.resumes.len());
         entry["resume_log"] = serde_json::to_value(&c.resumes)?;
         by_name.insert(c.name.clone(), entry);
     }
     let total: usize = cases.iter().map(|c| c.resumes.len()).sum();
     let mut summary = json!({ "cases": by_name, "resumes": total });
-    let fixed = cases.iter().find(|c| c.name == "fixed");
-    let soft = cases.iter().find(|c| c.name == "soft-grasp");
+    let fixed = cases.iter().find(|c| c.name == PolicyKind::Fixed.name());
+    let soft = cases
+        .iter()
+        .find(|c| c.name == PolicyKind::SoftGrasp.name());
     if let (Some(f), Some(s)) = (fixed, soft) {
         let relative: BTreeMap<&str, f64> = s
             .metrics
@@ -274,7 +230,7 @@ pub fn write_summary(path: &Path, cases: &[&Case]) -> Result<serde_json::Value> 
 pub fn run(
     scenario_path: &Path,
     mode: ControllerMode,
-    policy: Option<&str>,
+    policy: Option<PolicyKind>,
     on_failure: Option<OnFailure>,
     net: &Network,
     out: Option<&Path>,
@@ -289,7 +245,7 @@ pub fn run(
         .unwrap_or_else(|| PathBuf::from("results").join(Scenario::name(scenario_path)));
     let name = match mode {
         ControllerMode::None => "none".to_string(),
-        _ => policy.unwrap_or(&scenario.controller.policy).to_string(),
+        _ => policy.unwrap_or(scenario.controller.policy).to_string(),
     };
     let case = run_case(
         &scenario,
@@ -331,13 +287,13 @@ pub fn compare(
         .map(Path::to_path_buf)
         .unwrap_or_else(|| PathBuf::from("results").join(Scenario::name(scenario_path)));
     let mut cases = vec![];
-    for policy in ["fixed", "soft-grasp"] {
+    for policy in [PolicyKind::Fixed, PolicyKind::SoftGrasp] {
         let case = run_case(
             &scenario,
-            policy,
+            policy.name(),
             mode,
             net,
-            &out.join(policy),
+            &out.join(policy.name()),
             std::io::IsTerminal::is_terminal(&std::io::stderr()),
         )
         .map_err(|e| anyhow!("case {policy}: {e:#}"))?;

@@ -2,7 +2,7 @@
 //! same run as its baseline and reported as a ratio.
 
 use crate::fmu::Slave;
-use crate::link::{self, Controller};
+use crate::link::Controller;
 use crate::lockstep::Wiring;
 use crate::process::{controller_binary, free_port, ChildGuard};
 use crate::scenario::Scenario;
@@ -81,7 +81,11 @@ fn lockstep_overhead(scenario: &Scenario, rounds: usize) -> Result<(Stats, Stats
     let request_bytes = codec::encode(&echo_probe, Encoding::Bincode)
         .map_err(|e| anyhow!("{e}"))?
         .len();
-    let session = link::open(link::zenoh_config(&[], &[fixed.endpoint.clone()], None)?)?;
+    let session = vsj_zenoh::open(vsj_zenoh::config(
+        &[],
+        std::slice::from_ref(&fixed.endpoint),
+        None,
+    )?)?;
     let controller = Controller::connect(
         &session,
         "bench",
@@ -96,7 +100,11 @@ fn lockstep_overhead(scenario: &Scenario, rounds: usize) -> Result<(Stats, Stats
         .map_err(|e| anyhow!("{e}"))?
         .len();
     let echo = spawn(&["echo", "--reply-bytes", &reply_bytes.to_string()])?;
-    let raw_session = link::open(link::zenoh_config(&[], &[echo.endpoint.clone()], None)?)?;
+    let raw_session = vsj_zenoh::open(vsj_zenoh::config(
+        &[],
+        std::slice::from_ref(&echo.endpoint),
+        None,
+    )?)?;
     let raw = raw_session
         .declare_querier("vsj/raw/controller/step")
         .timeout(Duration::from_secs(2))
@@ -195,42 +203,39 @@ fn fmpy_seconds(python: &Path, fmu: &Path, stop: f64, step: f64, n: usize) -> Re
         .context("fmpy timing")
 }
 
-/// Solve times of the soft-grasp policy over the paper scenario, in process.
+/// Solve times of the soft-grasp policy over the paper scenario, measured in process by
+/// `controller-svc solve-bench` (the orchestrator runs no control law itself).
 fn solve_times(runs: usize) -> Result<Stats> {
-    let mut solve = vec![];
-    let mut params = vsj_dynamics::Params::default();
-    params.stiffness_mode = vsj_dynamics::StiffnessMode::Direct;
-    for _ in 0..runs {
-        let mut policy =
-            controller::policy::SoftGrasp::new(controller::policy::SoftGraspConfig::default())
-                .map_err(|e| anyhow!("{e}"))?;
-        let samples =
-            controller::simulation::run_closed_loop(&mut policy, params.clone(), 500, 0.01)
-                .map_err(|e| anyhow!("{e}"))?;
-        solve.extend(
-            samples
-                .iter()
-                .filter_map(|s| s.command.as_ref()?.stats.map(|st| st.solve_us as f64)),
-        );
+    let out = Command::new(controller_binary())
+        .args(["solve-bench", "--runs", &runs.to_string()])
+        .stderr(Stdio::inherit())
+        .output()
+        .context("running controller-svc solve-bench")?;
+    if !out.status.success() {
+        return Err(anyhow!("controller-svc solve-bench failed"));
     }
-    Ok(stats(solve))
+    let json: serde_json::Value =
+        serde_json::from_slice(&out.stdout).context("controller-svc solve-bench output")?;
+    let field = |name: &str| {
+        json[name]
+            .as_f64()
+            .ok_or_else(|| anyhow!("controller-svc solve-bench printed no {name}"))
+    };
+    Ok(Stats {
+        p50: field("p50_us")?,
+        p99: field("p99_us")?,
+        mean: field("mean_us")?,
+    })
 }
 
 /// The FMU alone through the `fmi` crate: the lockstep loop with no controller, after loading
 /// (best of `n`), s.
 fn fmu_loop_seconds(scenario: &Scenario, n: usize) -> Result<f64> {
-    let e = &scenario.experiment;
     best_of(n, || {
-        let mut slave = Slave::open(
-            &scenario.fmu.path,
-            "bench-fmu",
-            &scenario.parameters,
-            e.start,
-            e.stop,
-        )?;
-        let wiring = Wiring::resolve(&slave, &scenario.connections)?;
+        let mut case = crate::case::open_case(scenario, "bench-fmu", None)?;
         let start = Instant::now();
-        crate::lockstep::run(scenario, "bench", &mut slave, &wiring, None, |_| {})
+        case.lockstep(scenario)
+            .run(|_| {}, &mut |_: &str| {})
             .map_err(|a| a.error)?;
         Ok(start.elapsed().as_secs_f64())
     })

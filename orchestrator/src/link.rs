@@ -1,24 +1,46 @@
-//! The controller side, over Zenoh: session configuration, the liveliness watch, and one
-//! query per step on a reused `Querier`.
+//! The controller side, over Zenoh: the liveliness watch, and one query per step on a reused
+//! `Querier`. Sessions and their configuration come from `vsj_zenoh`.
 
 use anyhow::{anyhow, Context, Result};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 use thiserror::Error;
 use vsj_protocol::codec::{self, Encoding};
-use vsj_protocol::{keys, ErrorReply, StepReply, StepRequest};
+use vsj_protocol::{keys, ErrorCode, ErrorReply, StepReply, StepRequest};
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::pubsub::Subscriber;
 use zenoh::query::Querier;
 use zenoh::sample::{Sample, SampleKind};
 use zenoh::{Session, Wait};
 
-pub use controller::service::zenoh_config;
+/// The code of a refusal: one of SPEC §3's, or whatever another controller sent.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum RefusalCode {
+    /// a SPEC §3 code
+    Spec(ErrorCode),
+    /// a code outside the SPEC (or an error reply that could not be decoded: `unknown`)
+    Other(String),
+}
 
-pub fn open(config: zenoh::Config) -> Result<Session> {
-    zenoh::open(config)
-        .wait()
-        .map_err(|e| anyhow!("opening the Zenoh session: {e}"))
+impl RefusalCode {
+    /// The typed code of an `ErrorReply`'s `code` string.
+    pub fn of(code: &str) -> Self {
+        ErrorCode::parse(code).map_or_else(|| Self::Other(code.to_string()), Self::Spec)
+    }
+
+    /// Whether the same request would be refused again (see [`ErrorCode::caused_by_request`]).
+    pub fn caused_by_request(&self) -> bool {
+        matches!(self, Self::Spec(code) if code.caused_by_request())
+    }
+}
+
+impl std::fmt::Display for RefusalCode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Spec(code) => f.write_str(code.as_str()),
+            Self::Other(code) => f.write_str(code),
+        }
+    }
 }
 
 /// Why a step got no command.
@@ -33,7 +55,7 @@ pub enum LinkError {
     #[error("the controller refused the request at t = {t}: {code}: {message}")]
     Refused {
         t: f64,
-        code: String,
+        code: RefusalCode,
         message: String,
     },
     #[error("the controller's reply at t = {t} is invalid: {0}", t = .1)]
@@ -270,12 +292,12 @@ impl Controller {
                     return Err(match codec::decode::<ErrorReply>(&bytes, encoding) {
                         Ok(e) => LinkError::Refused {
                             t,
-                            code: e.code,
+                            code: RefusalCode::of(&e.code),
                             message: e.message,
                         },
                         Err(_) => LinkError::Refused {
                             t,
-                            code: "unknown".into(),
+                            code: RefusalCode::Other("unknown".into()),
                             message: String::from_utf8_lossy(&bytes).into_owned(),
                         },
                     });

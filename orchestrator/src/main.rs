@@ -4,6 +4,8 @@ use anyhow::Result;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use orchestrator::app::{self, ControllerMode, Network};
 use std::path::PathBuf;
+use vsj_protocol::PolicyKind;
+use vsj_zenoh::ZenohArgs;
 
 #[derive(Parser)]
 #[command(
@@ -27,15 +29,8 @@ struct Net {
     /// run id: the {run} of vsj/{run}/...
     #[arg(long, default_value = "default")]
     run: String,
-    /// Zenoh endpoint to listen on (repeatable)
-    #[arg(long)]
-    listen: Vec<String>,
-    /// Zenoh endpoint to connect to (repeatable)
-    #[arg(long)]
-    connect: Vec<String>,
-    /// a Zenoh JSON5 config that overrides the endpoint options
-    #[arg(long)]
-    zenoh_config: Option<PathBuf>,
+    #[command(flatten)]
+    zenoh: ZenohArgs,
 }
 
 #[derive(Args)]
@@ -66,7 +61,7 @@ enum Command {
         args: RunArgs,
         /// override the scenario's controller.policy (fixed or soft-grasp)
         #[arg(long)]
-        policy: Option<String>,
+        policy: Option<PolicyKind>,
     },
     /// Run fixed stiffness against soft-grasp and write them side by side
     Compare {
@@ -110,15 +105,10 @@ enum Command {
         /// cores; with --connect: the pool members found through the router)
         #[arg(long)]
         workers: Option<usize>,
-        /// Zenoh endpoint to listen on (repeatable)
-        #[arg(long)]
-        listen: Vec<String>,
-        /// a Zenoh router (repeatable): use the controller pool reachable there, spawn none
-        #[arg(long)]
-        connect: Vec<String>,
-        /// a Zenoh JSON5 config that overrides the endpoint options (implies an external pool)
-        #[arg(long)]
-        zenoh_config: Option<PathBuf>,
+        /// with --connect (a Zenoh router) or --zenoh-config: use the controller pool reachable
+        /// there and spawn none
+        #[command(flatten)]
+        zenoh: ZenohArgs,
         /// output directory (default results/<scenario>/sweep)
         #[arg(long)]
         out: Option<PathBuf>,
@@ -146,9 +136,7 @@ fn mode(m: Mode) -> ControllerMode {
 fn network(n: Net) -> Network {
     Network {
         run: n.run,
-        listen: n.listen,
-        connect: n.connect,
-        zenoh_config: n.zenoh_config,
+        zenoh: n.zenoh,
     }
 }
 
@@ -159,7 +147,7 @@ fn main() -> Result<()> {
             let out = app::run(
                 &args.scenario,
                 mode(args.controller),
-                policy.as_deref(),
+                policy,
                 args.on_failure,
                 &network(args.net),
                 args.out.as_deref(),
@@ -193,9 +181,7 @@ fn main() -> Result<()> {
             seed,
             policy,
             workers,
-            listen,
-            connect,
-            zenoh_config,
+            zenoh,
             out,
         } => {
             use orchestrator::sweep::{self, Axis, AxisKind};
@@ -219,9 +205,7 @@ fn main() -> Result<()> {
                 workers,
                 net: Network {
                     run: String::new(),
-                    listen,
-                    connect,
-                    zenoh_config,
+                    zenoh,
                 },
                 out: out.clone(),
                 show_progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),

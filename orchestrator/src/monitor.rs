@@ -1,23 +1,17 @@
 //! `orchestrator monitor`: a live line per stiffness sample of a run.
 
 use crate::app::Network;
-use crate::link;
 use anyhow::{anyhow, Result};
 use vsj_protocol::codec::{self, Encoding};
 use vsj_protocol::{keys, StiffnessSample};
 use zenoh::Wait;
 
 pub fn run(net: &Network, count: Option<u64>) -> Result<()> {
-    let connect = if net.connect.is_empty() && net.listen.is_empty() {
-        vec!["tcp/127.0.0.1:7447".to_string()]
-    } else {
-        net.connect.clone()
-    };
-    let session = link::open(link::zenoh_config(
-        &net.listen,
-        &connect,
-        net.zenoh_config.as_deref(),
-    )?)?;
+    let mut zenoh = net.zenoh.clone();
+    if zenoh.connect.is_empty() && zenoh.listen.is_empty() {
+        zenoh.connect = vec!["tcp/127.0.0.1:7447".to_string()];
+    }
+    let session = vsj_zenoh::open(zenoh.config()?)?;
     let key = keys::stiffness(&net.run);
     let subscriber = session
         .declare_subscriber(&key)

@@ -1,9 +1,11 @@
 //! PNG figures in the manner of the paper's figs. 6-9, every case overlaid: base angle and rate,
 //! joint angles and rates, stiffness, and adjustment-motor tracking and torque.
 
+use crate::metrics::{Metric, Metrics};
 use crate::record::Trajectory;
 use anyhow::{anyhow, Context, Result};
 use plotters::prelude::*;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -214,4 +216,109 @@ pub fn write_all(dir: &Path, cases: &[(&str, &Trajectory)], joints: usize) -> Re
     }
     out("adjust_motor.png", mp)?;
     Ok(written)
+}
+
+/// One series of a sweep chart: a label (the policy) and, per successful run, the swept value and
+/// the run's metrics.
+pub struct SweepSeries {
+    /// the legend's label
+    pub label: String,
+    /// (x, metrics) per run
+    pub points: Vec<(f64, Metrics)>,
+}
+
+/// sweep.png: base_rate_p2p and joint_rate_rms against the swept value `x_label`, a colour per
+/// series; the points of each run, and the median at each value of the axis joined by a line.
+pub fn sweep_chart(path: &Path, x_label: &str, all_series: &[SweepSeries]) -> Result<()> {
+    ensure_font()?;
+    let panels = [
+        (
+            Metric::BaseRateP2p,
+            "base-rate peak-to-peak after the impact",
+        ),
+        (Metric::JointRateRms, "joint-rate RMS, last second"),
+    ];
+    let root = BitMapBackend::new(path, (1000, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let areas = root.split_evenly((panels.len(), 1));
+    for (area, (metric, title)) in areas.iter().zip(panels) {
+        let series: Vec<(&String, Vec<(f64, f64)>)> = all_series
+            .iter()
+            .map(|s| {
+                let pts = s
+                    .points
+                    .iter()
+                    .map(|(x, m)| (*x, m.get(metric)))
+                    .filter(|(x, y)| x.is_finite() && y.is_finite())
+                    .collect();
+                (&s.label, pts)
+            })
+            .collect();
+        let all: Vec<&(f64, f64)> = series.iter().flat_map(|(_, pts)| pts).collect();
+        if all.is_empty() {
+            continue;
+        }
+        let (mut x0, mut x1, mut y0, mut y1) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for (x, y) in &all {
+            x0 = x0.min(*x);
+            x1 = x1.max(*x);
+            y0 = y0.min(*y);
+            y1 = y1.max(*y);
+        }
+        let xpad = ((x1 - x0) * 0.05).max(1e-9 + x0.abs() * 0.01);
+        let ypad = ((y1 - y0) * 0.1).max(1e-9 + y1.abs() * 0.05);
+        let mut chart = ChartBuilder::on(area)
+            .caption(title, ("sans-serif", 20))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(70)
+            .build_cartesian_2d((x0 - xpad)..(x1 + xpad), (y0 - ypad).min(0.0)..(y1 + ypad))
+            .map_err(|e| anyhow!("{e}"))?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc(format!("{metric} [{}]", metric.unit()))
+            .draw()
+            .map_err(|e| anyhow!("{e}"))?;
+        for (i, (policy, pts)) in series.iter().enumerate() {
+            let color = COLORS[i % COLORS.len()];
+            let mut by_x: BTreeMap<u64, (f64, Vec<f64>)> = BTreeMap::new();
+            for (x, y) in pts {
+                by_x.entry(x.to_bits()).or_insert((*x, vec![])).1.push(*y);
+            }
+            let mut medians: Vec<(f64, f64)> = by_x
+                .into_values()
+                .map(|(x, ys)| (x, vsj_metrics::stats::median(&ys).unwrap_or(f64::NAN)))
+                .collect();
+            medians.sort_by(|a, b| a.0.total_cmp(&b.0));
+            chart
+                .draw_series(
+                    pts.iter()
+                        .map(|(x, y)| Circle::new((*x, *y), 3, color.filled())),
+                )
+                .map_err(|e| anyhow!("{e}"))?
+                .label(policy.as_str())
+                .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
+            if medians.len() > 1 && medians.len() < pts.len() + 1 {
+                chart
+                    .draw_series(LineSeries::new(medians, color.mix(0.6).stroke_width(1)))
+                    .map_err(|e| anyhow!("{e}"))?;
+            }
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| anyhow!("{e}"))?;
+    }
+    root.present()
+        .map_err(|e| anyhow!("writing {}: {e}", path.display()))?;
+    Ok(())
 }

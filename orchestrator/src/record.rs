@@ -3,31 +3,19 @@
 
 use anyhow::{Context, Result};
 use std::path::Path;
-use vsj_protocol::StepReply;
+use vsj_protocol::{CommandValues, StepReply, COMMAND_FIELDS};
 
-/// The command fields recorded per joint, in column order.
-pub const COMMAND_COLUMNS: [&str; 6] = [
-    "tau_d",
-    "brake",
-    "tau_r",
-    "k_cmd",
-    "k_desired",
-    "theta_r_desired",
-];
-
-/// A reply's recorded command: COMMAND_COLUMNS x joint, Booleans as 0/1.
+/// A reply's recorded command: every per-joint field of `vsj_protocol::COMMAND_FIELDS`, in
+/// order, joint by joint; Booleans as 0/1.
 pub fn command_of(r: &StepReply) -> Vec<f64> {
     let mut c = vec![];
-    let bools: Vec<f64> = r.brake.iter().map(|&b| if b { 1.0 } else { 0.0 }).collect();
-    for field in [
-        &r.tau_d,
-        &bools,
-        &r.tau_r,
-        &r.k_cmd,
-        &r.k_desired,
-        &r.theta_r_desired,
-    ] {
-        c.extend_from_slice(field);
+    for field in &COMMAND_FIELDS {
+        match (field.values)(r) {
+            CommandValues::Real(values) => c.extend_from_slice(values),
+            CommandValues::Boolean(values) => {
+                c.extend(values.iter().map(|&b| if b { 1.0 } else { 0.0 }))
+            }
+        }
     }
     c
 }
@@ -36,7 +24,7 @@ pub fn command_of(r: &StepReply) -> Vec<f64> {
 pub struct Row {
     pub time: f64,
     pub outputs: Vec<f64>,
-    /// per COMMAND_COLUMNS x joint, None where no command was sent (the last point)
+    /// per COMMAND_FIELDS x joint, None where no command was sent (the last point)
     pub command: Option<Vec<f64>>,
 }
 
@@ -67,9 +55,9 @@ impl Trajectory {
 
     pub fn command_columns(&self) -> Vec<String> {
         let Some(n) = self.joints else { return vec![] };
-        COMMAND_COLUMNS
+        COMMAND_FIELDS
             .iter()
-            .flat_map(|f| (1..=n).map(move |i| format!("cmd.{f}[{i}]")))
+            .flat_map(|f| (1..=n).map(move |i| format!("cmd.{}[{i}]", f.wire)))
             .collect()
     }
 

@@ -5,8 +5,8 @@
 //!
 //! The faults: controller-svc killed mid-run (and restarted on the same port for `resume`); a reply
 //! past the timeout; a reply with the wrong seq; the TCP link cut and restored by a proxy. Slow and
-//! wrong-seq replies come from a controller in this process that computes its answers with the real
-//! `controller::service::Service`.
+//! wrong-seq replies come from a controller in this process that relays a real controller-svc's
+//! answers (tests/common/faulty.rs).
 
 mod common;
 #[path = "common/faulty.rs"]
@@ -639,11 +639,9 @@ fn a_spawned_controller_that_dies_is_restarted_by_the_orchestrator_and_resumes_e
     let dir = temp_dir("spawned-restart");
     let started = dir.join("started");
     let watch = format!("tcp/127.0.0.1:{}", free_port());
-    let session = zenoh::open(
-        controller::service::zenoh_config(std::slice::from_ref(&watch), &[], None).unwrap(),
-    )
-    .wait()
-    .unwrap();
+    let session = zenoh::open(vsj_zenoh::config(std::slice::from_ref(&watch), &[], None).unwrap())
+        .wait()
+        .unwrap();
     let samples = session
         .declare_subscriber("vsj/spawned/stiffness")
         .wait()

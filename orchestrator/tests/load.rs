@@ -118,12 +118,24 @@ fn controller(log: &Path) -> (Proc, String) {
 }
 
 fn session(endpoint: &str) -> zenoh::Session {
-    let config = controller::service::zenoh_config(&[], &[endpoint.to_string()], None).unwrap();
+    let config = vsj_zenoh::config(&[], &[endpoint.to_string()], None).unwrap();
     zenoh::open(config).wait().unwrap()
 }
 
+/// The fields of the controller's `vsj/@service/status` JSON (docs/wire-format.md) this test reads.
+#[derive(Debug, serde::Deserialize)]
+struct Status {
+    active_runs: usize,
+    pending_settings: usize,
+    served: u64,
+    refusals: u64,
+    runs_ended: u64,
+    runs_expired: u64,
+    workers: usize,
+}
+
 /// The controller's `vsj/@service/status`.
-fn status(session: &zenoh::Session) -> controller::service::Status {
+fn status(session: &zenoh::Session) -> Status {
     let replies = session
         .get(vsj_protocol::keys::SERVICE_STATUS)
         .timeout(Duration::from_secs(2))
@@ -135,7 +147,7 @@ fn status(session: &zenoh::Session) -> controller::service::Status {
 }
 
 /// Waits until the controller holds no run and no pending settings; panics after `limit`.
-fn wait_drained(session: &zenoh::Session, limit: Duration) -> controller::service::Status {
+fn wait_drained(session: &zenoh::Session, limit: Duration) -> Status {
     let deadline = Instant::now() + limit;
     loop {
         let now = status(session);

@@ -56,8 +56,7 @@ fn stderr(o: &Output) -> String {
 }
 
 fn client(port: u16) -> zenoh::Session {
-    let config =
-        controller::service::zenoh_config(&[], &[format!("tcp/127.0.0.1:{port}")], None).unwrap();
+    let config = vsj_zenoh::config(&[], &[format!("tcp/127.0.0.1:{port}")], None).unwrap();
     zenoh::open(config).wait().unwrap()
 }
 

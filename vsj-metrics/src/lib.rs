@@ -7,10 +7,14 @@
 //! caller hands it the signals and the impact window (see [`impact_window`] to find it from a
 //! sampled contact flag).
 //!
+//! [`stats`] holds the summary statistics that reports over many runs use (median, quantiles).
+//!
 //! Windows are closed intervals on the sample times: a sample at exactly `t0 + duration` or exactly
 //! `T - 1 s` belongs to the window.
 
 #![deny(missing_docs)]
+
+pub mod stats;
 
 use serde::{Deserialize, Serialize};
 

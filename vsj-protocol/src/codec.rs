@@ -2,6 +2,7 @@
 //! config, fixed-int, little-endian). Decoding validates version, lengths and finiteness.
 
 use crate::messages::*;
+use crate::schema::{CommandValues, COMMAND_FIELDS};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -13,10 +14,37 @@ pub const BINCODE_MIME: &str = "application/octet-stream";
 /// Largest payload decoded, bytes.
 pub const MAX_PAYLOAD: usize = 1 << 20;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// The two encodings of SPEC §3; in scenario files and settings, `"bincode"` or `"json"`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Encoding {
+    /// bincode 2, standard config, fixed-int, little-endian (`application/octet-stream`)
+    #[default]
     Bincode,
+    /// JSON with the SPEC's field names (`application/json`)
     Json,
+}
+
+impl std::str::FromStr for Encoding {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "bincode" => Ok(Encoding::Bincode),
+            "json" => Ok(Encoding::Json),
+            other => Err(format!(
+                "unknown encoding {other:?}: use \"bincode\" or \"json\""
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for Encoding {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Encoding::Bincode => "bincode",
+            Encoding::Json => "json",
+        })
+    }
 }
 
 impl Encoding {
@@ -29,6 +57,7 @@ impl Encoding {
         }
     }
 
+    /// The Zenoh encoding string of this encoding's payloads.
     pub fn mime(self) -> &'static str {
         match self {
             Encoding::Json => JSON_MIME,
@@ -41,11 +70,14 @@ impl Encoding {
 #[derive(Clone, Debug, PartialEq, Error)]
 #[error("{}: {message}", code.as_str())]
 pub struct WireError {
+    /// the SPEC code
     pub code: ErrorCode,
+    /// what is wrong
     pub message: String,
 }
 
 impl WireError {
+    /// An error with `code` and `message`.
     pub fn new(code: ErrorCode, message: impl Into<String>) -> Self {
         Self {
             code,
@@ -94,16 +126,7 @@ fn indexed<'a>(name: &'a str, v: &'a [f64]) -> impl Iterator<Item = (String, f64
 
 impl Finite for PlantState {
     fn first_non_finite(&self) -> Option<String> {
-        let scalars = self
-            .scalars()
-            .into_iter()
-            .map(|(n, v)| (format!("state.{n}"), v));
-        let vectors = self.vectors().into_iter().flat_map(|(n, v)| {
-            indexed(n, v)
-                .map(|(n, v)| (format!("state.{n}"), v))
-                .collect::<Vec<_>>()
-        });
-        first_bad(scalars.chain(vectors))
+        PlantState::first_non_finite(self).map(|name| format!("state.{name}"))
     }
 }
 
@@ -123,11 +146,12 @@ impl Finite for OptimizerStats {
 impl Finite for StepReply {
     fn first_non_finite(&self) -> Option<String> {
         first_bad(
-            indexed("tau_d", &self.tau_d)
-                .chain(indexed("tau_r", &self.tau_r))
-                .chain(indexed("k_cmd", &self.k_cmd))
-                .chain(indexed("k_desired", &self.k_desired))
-                .chain(indexed("theta_r_desired", &self.theta_r_desired)),
+            COMMAND_FIELDS
+                .iter()
+                .flat_map(|field| match (field.values)(self) {
+                    CommandValues::Real(values) => indexed(field.wire, values).collect::<Vec<_>>(),
+                    CommandValues::Boolean(_) => Vec::new(),
+                }),
         )
         .or_else(|| self.stats.and_then(|s| s.first_non_finite()))
     }
@@ -256,14 +280,12 @@ pub fn decode_request(
 /// (`joints`, or `state.q`'s length when None), and `dt > 0`.
 pub fn validate_request(request: &StepRequest, joints: Option<usize>) -> Result<(), WireError> {
     check_version(request.version)?;
-    let n = joints.unwrap_or(request.state.q.len());
-    if n == 0 {
-        return Err(WireError::new(ErrorCode::Length, "the state has no joints"));
-    }
-    for (name, v) in request.state.vectors() {
-        check_len(name, v.len(), n)?;
-    }
-    if !(request.dt > 0.0) {
+    request
+        .state
+        .check_lengths(joints)
+        .map_err(|e| WireError::new(e.code(), e.to_string()))?;
+    // `dt > 0` is false for NaN too.
+    if request.dt.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return Err(WireError::new(
             ErrorCode::Decode,
             format!("dt must be > 0, got {}", request.dt),
@@ -325,15 +347,8 @@ pub fn decode_reply(
         }
     };
     check_version(reply.version)?;
-    for (name, len) in [
-        ("tau_d", reply.tau_d.len()),
-        ("brake", reply.brake.len()),
-        ("tau_r", reply.tau_r.len()),
-        ("k_cmd", reply.k_cmd.len()),
-        ("k_desired", reply.k_desired.len()),
-        ("theta_r_desired", reply.theta_r_desired.len()),
-    ] {
-        check_len(name, len, joints)?;
+    for field in &COMMAND_FIELDS {
+        check_len(field.wire, (field.values)(&reply).len(), joints)?;
     }
     Ok(reply)
 }

@@ -1,4 +1,6 @@
-//! Key expressions under `vsj/{run}`.
+//! Key expressions under `vsj/{run}`: every key the project uses is built here. The `run`
+//! argument of a builder is one key-expression chunk: a run id, `*` (every run) or a
+//! [`Scope::chunk`] such as `w0-$*` (every run whose id starts with `w0-`).
 
 /// Every run's step queryable, for a controller that serves many runs.
 pub const STEP_ALL_RUNS: &str = "vsj/*/controller/step";
@@ -32,12 +34,20 @@ pub fn validate_run(run: &str) -> Result<(), String> {
     Ok(())
 }
 
+/// The controller's step queryable: StepRequest in, StepReply or ErrorReply out (SPEC §3).
 pub fn step(run: &str) -> String {
     format!("vsj/{run}/controller/step")
 }
 
+/// The liveliness token a controller holds while it serves `run`.
 pub fn alive(run: &str) -> String {
     format!("vsj/{run}/controller/alive")
+}
+
+/// The per-run settings queryable (additive to SPEC §3; docs/wire-format.md): TOML text for the
+/// run's next `seq == 0`, answered `ok` or refused with the reason.
+pub fn settings(run: &str) -> String {
+    format!("vsj/{run}/controller/settings")
 }
 
 /// The liveliness token an orchestrator holds while its run goes on (additive to SPEC §3): when it
@@ -46,16 +56,56 @@ pub fn orchestrator_alive(run: &str) -> String {
     format!("vsj/{run}/orchestrator/alive")
 }
 
+/// The StiffnessSample publication, every step.
 pub fn stiffness(run: &str) -> String {
     format!("vsj/{run}/stiffness")
 }
 
+/// The Telemetry publication (state and command), every step.
 pub fn telemetry(run: &str) -> String {
     format!("vsj/{run}/telemetry")
 }
 
+/// The OptimizerSample publication, every solve.
 pub fn optimizer(run: &str) -> String {
     format!("vsj/{run}/optimizer")
+}
+
+/// The runs one controller serves (and so the `{run}` chunk of the keys it declares).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scope<'a> {
+    /// every run: `vsj/*/...`
+    All,
+    /// one run id
+    Run(&'a str),
+    /// every run whose id starts with the prefix: `vsj/{prefix}$*/...`. A sweep's controller pool
+    /// gives each member its own prefix, so that each run is served by exactly one member.
+    Prefix(&'a str),
+}
+
+impl Scope<'_> {
+    /// The `{run}` chunk of the keys served.
+    pub fn chunk(&self) -> String {
+        match self {
+            Scope::All => "*".into(),
+            Scope::Run(run) => run.to_string(),
+            Scope::Prefix(prefix) => format!("{prefix}$*"),
+        }
+    }
+
+    /// The scope a controller's liveliness token (`vsj/{chunk}/controller/alive`) announces.
+    pub fn of_alive(key: &str) -> Option<Scope<'_>> {
+        let chunk = key
+            .strip_prefix("vsj/")?
+            .strip_suffix("/controller/alive")?;
+        Some(if chunk == "*" {
+            Scope::All
+        } else if let Some(prefix) = chunk.strip_suffix("$*") {
+            Scope::Prefix(prefix)
+        } else {
+            Scope::Run(chunk)
+        })
+    }
 }
 
 /// The `{run}` of a concrete `vsj/{run}/...` key.
@@ -77,8 +127,20 @@ mod tests {
         assert_eq!(stiffness("default"), "vsj/default/stiffness");
         assert_eq!(telemetry("x"), "vsj/x/telemetry");
         assert_eq!(optimizer("x"), "vsj/x/optimizer");
+        assert_eq!(settings("r1"), "vsj/r1/controller/settings");
         assert_eq!(run_of("vsj/abc/controller/step"), Some("abc"));
         assert_eq!(run_of("other/abc/controller/step"), None);
+    }
+
+    #[test]
+    fn scopes_make_chunks_and_are_read_back_from_tokens() {
+        for scope in [Scope::All, Scope::Run("r7"), Scope::Prefix("w1-")] {
+            assert_eq!(Scope::of_alive(&alive(&scope.chunk())), Some(scope));
+        }
+        assert_eq!(Scope::Prefix("w1-").chunk(), "w1-$*");
+        assert_eq!(step(&Scope::All.chunk()), STEP_ALL_RUNS);
+        assert_eq!(Scope::of_alive("vsj/x/controller/step"), None);
+        assert_eq!(Scope::of_alive("other/x/controller/alive"), None);
     }
 
     #[test]

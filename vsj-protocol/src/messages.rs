@@ -2,100 +2,97 @@
 
 use serde::{Deserialize, Serialize};
 
+pub use crate::schema::PlantState;
+
 /// The protocol version every message carries.
 pub const VERSION: u32 = 1;
-
-/// The plant's outputs as the controller sees them (FMU outputs of the same names).
-#[allow(non_snake_case)]
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct PlantState {
-    pub base_x: f64,
-    pub base_y: f64,
-    pub base_theta: f64,
-    pub base_vx: f64,
-    pub base_vy: f64,
-    pub base_omega: f64,
-    pub q: Vec<f64>,
-    pub qd: Vec<f64>,
-    pub theta_d: Vec<f64>,
-    pub theta_d_dot: Vec<f64>,
-    pub theta_r: Vec<f64>,
-    pub theta_r_dot: Vec<f64>,
-    pub k: Vec<f64>,
-    pub deflection: Vec<f64>,
-    pub tau_spring: Vec<f64>,
-    pub tau_R: Vec<f64>,
-    pub ee_x: f64,
-    pub ee_y: f64,
-    pub ee_vx: f64,
-    pub ee_vy: f64,
-    pub momentum_px: f64,
-    pub momentum_py: f64,
-    pub momentum_l: f64,
-    pub energy: f64,
-}
 
 /// One control request per doStep; `seq == 0` starts or resets the run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StepRequest {
+    /// [`VERSION`]
     pub version: u32,
+    /// the run id, equal to the key's `{run}`
     pub run: String,
+    /// the step's index in the run, from 0
     pub seq: u64,
-    /// s
+    /// the communication point, s
     pub t: f64,
-    /// s
+    /// the communication step that follows, s
     pub dt: f64,
+    /// whether the impact acts at `t` (the plant's `contact` output, or a sensor's)
     pub contact: bool,
+    /// the plant outputs at `t`
     pub state: PlantState,
 }
 
 /// Solver statistics of one control step.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct OptimizerStats {
+    /// best eq. (30) fitness found, rad/s
     pub fitness: f64,
+    /// generations run
     pub generations: u32,
+    /// objective evaluations (rollouts)
     pub evaluations: u32,
+    /// wall time of the solve, us
     pub solve_us: u32,
 }
 
 /// The controller's command for one step.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StepReply {
+    /// [`VERSION`]
     pub version: u32,
+    /// the request's seq
     pub seq: u64,
-    /// N m
+    /// main-motor torque per joint, N m
     pub tau_d: Vec<f64>,
+    /// main-motor brake per joint
     pub brake: Vec<bool>,
-    /// N m
+    /// adjustment-motor torque per joint, N m
     pub tau_r: Vec<f64>,
-    /// N m/rad
+    /// stiffness command per joint (direct mode), N m/rad
     pub k_cmd: Vec<f64>,
-    /// N m/rad
+    /// the stiffness the controller wants, per joint, N m/rad
     pub k_desired: Vec<f64>,
-    /// rad
+    /// the adjustment-motor angle of `k_desired`, rad
     pub theta_r_desired: Vec<f64>,
+    /// the optimiser's statistics, when it ran this step
     pub stats: Option<OptimizerStats>,
 }
 
 /// Published on `vsj/{run}/stiffness` every step.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StiffnessSample {
+    /// [`VERSION`]
     pub version: u32,
+    /// the run id
     pub run: String,
+    /// the seq of the step it belongs to
     pub seq: u64,
+    /// the step's time, s
     pub t: f64,
+    /// the measured stiffness per joint, N m/rad
     pub k_actual: Vec<f64>,
+    /// the desired stiffness per joint, N m/rad
     pub k_desired: Vec<f64>,
 }
 
 /// Published on `vsj/{run}/telemetry` every step: the state and the command.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Telemetry {
+    /// [`VERSION`]
     pub version: u32,
+    /// the run id
     pub run: String,
+    /// the seq of the step
     pub seq: u64,
+    /// the step's time, s
     pub t: f64,
+    /// the state the request carried
     pub state: PlantState,
+    /// the command sent back
     pub command: StepReply,
     /// requests of this run refused so far (kept across `seq == 0` resets, until the run's state is
     /// freed); appended last so that readers of the earlier fields are unaffected
@@ -106,35 +103,82 @@ pub struct Telemetry {
 /// Published on `vsj/{run}/optimizer` every solve.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct OptimizerSample {
+    /// the step's time, s
     pub t: f64,
+    /// best eq. (30) fitness found, rad/s
     pub best_fitness: f64,
+    /// generations run
     pub generations: u32,
+    /// objective evaluations
     pub evaluations: u32,
+    /// wall time of the solve, us
     pub solve_us: u32,
 }
 
 /// Sent with `reply_err` for a request the controller cannot answer.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ErrorReply {
+    /// [`VERSION`]
     pub version: u32,
+    /// the request's seq, or 0 when it could not be decoded
     pub seq: u64,
+    /// one of the [`ErrorCode`]s, as [`ErrorCode::as_str`] writes it
     pub code: String,
+    /// what is wrong, for a person
     pub message: String,
 }
 
 /// The SPEC's error codes.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum ErrorCode {
+    /// the payload could not be decoded
     Decode,
+    /// an unsupported protocol version
     Version,
+    /// the request's run differs from the key's
     Run,
+    /// a vector with the wrong number of entries
     Length,
+    /// a NaN or infinite number
     NonFinite,
+    /// a seq or time out of order, or a run not started
     Sequence,
+    /// the controller failed
     Internal,
 }
 
 impl ErrorCode {
+    /// Every code.
+    pub const ALL: [ErrorCode; 7] = [
+        ErrorCode::Decode,
+        ErrorCode::Version,
+        ErrorCode::Run,
+        ErrorCode::Length,
+        ErrorCode::NonFinite,
+        ErrorCode::Sequence,
+        ErrorCode::Internal,
+    ];
+
+    /// The code of an `ErrorReply`'s `code` string, if it is one of the SPEC's.
+    pub fn parse(code: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|c| c.as_str() == code)
+    }
+
+    /// Whether the refusal comes from the request itself, so that the same request would be
+    /// refused again (a replay cannot get past it): `decode`, `version`, `run`, `length` and
+    /// `non_finite`. `sequence` and `internal` depend on what the controller holds.
+    pub fn caused_by_request(self) -> bool {
+        matches!(
+            self,
+            ErrorCode::Decode
+                | ErrorCode::Version
+                | ErrorCode::Run
+                | ErrorCode::Length
+                | ErrorCode::NonFinite
+        )
+    }
+
+    /// The code as the wire writes it.
     pub fn as_str(self) -> &'static str {
         match self {
             ErrorCode::Decode => "decode",
@@ -144,62 +188,6 @@ impl ErrorCode {
             ErrorCode::NonFinite => "non_finite",
             ErrorCode::Sequence => "sequence",
             ErrorCode::Internal => "internal",
-        }
-    }
-}
-
-impl PlantState {
-    /// The per-joint vectors, by their wire names.
-    pub fn vectors(&self) -> [(&'static str, &Vec<f64>); 10] {
-        [
-            ("q", &self.q),
-            ("qd", &self.qd),
-            ("theta_d", &self.theta_d),
-            ("theta_d_dot", &self.theta_d_dot),
-            ("theta_r", &self.theta_r),
-            ("theta_r_dot", &self.theta_r_dot),
-            ("k", &self.k),
-            ("deflection", &self.deflection),
-            ("tau_spring", &self.tau_spring),
-            ("tau_R", &self.tau_R),
-        ]
-    }
-
-    /// The scalars, by their wire names.
-    pub fn scalars(&self) -> [(&'static str, f64); 14] {
-        [
-            ("base_x", self.base_x),
-            ("base_y", self.base_y),
-            ("base_theta", self.base_theta),
-            ("base_vx", self.base_vx),
-            ("base_vy", self.base_vy),
-            ("base_omega", self.base_omega),
-            ("ee_x", self.ee_x),
-            ("ee_y", self.ee_y),
-            ("ee_vx", self.ee_vx),
-            ("ee_vy", self.ee_vy),
-            ("momentum_px", self.momentum_px),
-            ("momentum_py", self.momentum_py),
-            ("momentum_l", self.momentum_l),
-            ("energy", self.energy),
-        ]
-    }
-
-    /// A state of `n` joints, all zero.
-    pub fn zeros(n: usize) -> Self {
-        let z = vec![0.0; n];
-        Self {
-            q: z.clone(),
-            qd: z.clone(),
-            theta_d: z.clone(),
-            theta_d_dot: z.clone(),
-            theta_r: z.clone(),
-            theta_r_dot: z.clone(),
-            k: z.clone(),
-            deflection: z.clone(),
-            tau_spring: z.clone(),
-            tau_R: z,
-            ..Self::default()
         }
     }
 }

@@ -1,34 +1,51 @@
-//! Scenario files (TOML, SPEC.md §5). Unknown keys are errors, reported with their line.
+//! Scenario files (TOML, SPEC.md §5): parsing and validation for the orchestrator, the benchmark
+//! tools and the fuzzer. Unknown keys are errors, and every error, a bad value included, names the
+//! key and its line. The fields a scenario can connect come from `vsj_protocol::schema`.
+//!
+//! It reads the file and checks what a file can be wrong about. It does not open the FMU or talk
+//! to a controller: whether a named variable exists is checked when the orchestrator loads the FMU.
+
+#![deny(missing_docs)]
 
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::num::NonZeroU64;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
+use vsj_protocol::{command_field, state_field, COMMAND_FIELDS, STATE_FIELDS};
+pub use vsj_protocol::{Encoding, PolicyKind};
 
+/// A parsed and validated scenario file.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
+    /// `[experiment]`: the time grid and the seed
     pub experiment: Experiment,
+    /// `[fmu]`: which FMU
     pub fmu: FmuSection,
+    /// `[parameters]`: FMU start values by variable name
     #[serde(default)]
     pub parameters: BTreeMap<String, ParameterValue>,
+    /// `[controller]`: which controller policy, how to talk to it, what to do when it fails
     #[serde(default)]
     pub controller: ControllerSection,
+    /// `[connections]`: which FMU variables feed which message fields
     #[serde(default)]
     pub connections: Connections,
 }
 
+/// `[experiment]`.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Experiment {
-    /// s
+    /// start time, s
     #[serde(default)]
     pub start: f64,
-    /// s
+    /// stop time, s
     pub stop: f64,
     /// communication step, s
     pub step: f64,
+    /// seeds the run's random choices
     #[serde(default = "default_seed")]
     pub seed: u64,
 }
@@ -37,10 +54,11 @@ fn default_seed() -> u64 {
     1
 }
 
+/// `[fmu]`.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FmuSection {
-    /// relative paths are relative to the current directory
+    /// the `.fmu` file; a relative path is relative to the current directory
     pub path: PathBuf,
 }
 
@@ -48,26 +66,30 @@ pub struct FmuSection {
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(untagged)]
 pub enum ParameterValue {
+    /// `true` or `false`
     Boolean(bool),
+    /// a whole number
     Integer(i64),
+    /// a number with a fraction or an exponent
     Real(f64),
 }
 
+/// `[controller]`.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerSection {
-    /// "soft-grasp" or "fixed"
-    #[serde(default = "default_policy")]
-    pub policy: String,
+    /// the policy the controller runs
+    #[serde(default)]
+    pub policy: PolicyKind,
     /// per-request reply timeout, ms
     #[serde(default = "default_timeout")]
     pub timeout_ms: u64,
     /// how long to wait for the controller's liveliness token, ms
     #[serde(default = "default_wait")]
     pub wait_ms: u64,
-    /// "bincode" or "json"
-    #[serde(default = "default_encoding")]
-    pub encoding: String,
+    /// the encoding of the step messages
+    #[serde(default)]
+    pub encoding: Encoding,
     /// what a controller failure does to the run
     #[serde(default)]
     pub on_failure: OnFailure,
@@ -135,17 +157,11 @@ impl std::fmt::Display for OnFailure {
     }
 }
 
-fn default_policy() -> String {
-    "soft-grasp".into()
-}
 fn default_timeout() -> u64 {
     2000
 }
 fn default_wait() -> u64 {
     10_000
-}
-fn default_encoding() -> String {
-    "bincode".into()
 }
 fn default_checkpoint_every() -> NonZeroU64 {
     NonZeroU64::new(50).expect("50 is not zero")
@@ -160,10 +176,10 @@ fn default_max_resumes() -> u32 {
 impl Default for ControllerSection {
     fn default() -> Self {
         Self {
-            policy: default_policy(),
+            policy: PolicyKind::default(),
             timeout_ms: default_timeout(),
             wait_ms: default_wait(),
-            encoding: default_encoding(),
+            encoding: Encoding::default(),
             on_failure: OnFailure::default(),
             checkpoint_every: default_checkpoint_every(),
             resume_wait_ms: default_resume_wait(),
@@ -175,10 +191,11 @@ impl Default for ControllerSection {
 
 /// Which FMU variables feed which message fields. `{i}` in a name expands to the 1-based
 /// joint index. An empty name leaves the field unconnected (0 in the state; not applied as a
-/// command). The defaults are this project's plant.
+/// command). The defaults are this project's plant (`vsj_protocol::schema`).
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Connections {
+    /// joints of the command and of the per-joint state fields
     pub joints: usize,
     /// message state field -> FMU output
     pub state: BTreeMap<String, String>,
@@ -192,52 +209,15 @@ pub struct Connections {
 /// [`Scenario::steps`] is exact.
 pub const MAX_STEPS: u64 = 1_000_000_000;
 
-pub const STATE_SCALARS: [(&str, &str); 14] = [
-    ("base_x", "base.x"),
-    ("base_y", "base.y"),
-    ("base_theta", "base.theta"),
-    ("base_vx", "base.vx"),
-    ("base_vy", "base.vy"),
-    ("base_omega", "base.omega"),
-    ("ee_x", "ee.x"),
-    ("ee_y", "ee.y"),
-    ("ee_vx", "ee.vx"),
-    ("ee_vy", "ee.vy"),
-    ("momentum_px", "momentum.Px"),
-    ("momentum_py", "momentum.Py"),
-    ("momentum_l", "momentum.L"),
-    ("energy", "energy"),
-];
-
-pub const STATE_VECTORS: [&str; 10] = [
-    "q",
-    "qd",
-    "theta_d",
-    "theta_d_dot",
-    "theta_r",
-    "theta_r_dot",
-    "k",
-    "deflection",
-    "tau_spring",
-    "tau_R",
-];
-
-pub const COMMAND_FIELDS: [&str; 4] = ["tau_d", "brake", "tau_r", "k_cmd"];
-
 impl Default for Connections {
     fn default() -> Self {
-        let mut state: BTreeMap<String, String> = STATE_SCALARS
+        let state = STATE_FIELDS
             .iter()
-            .map(|(f, v)| (f.to_string(), v.to_string()))
+            .map(|f| (f.wire.to_string(), f.fmu.to_string()))
             .collect();
-        state.extend(
-            STATE_VECTORS
-                .iter()
-                .map(|f| (f.to_string(), format!("{f}[{{i}}]"))),
-        );
         let command = COMMAND_FIELDS
             .iter()
-            .map(|f| (f.to_string(), format!("{f}[{{i}}]")))
+            .filter_map(|f| Some((f.wire.to_string(), f.fmu?.to_string())))
             .collect();
         Self {
             joints: 2,
@@ -255,20 +235,77 @@ impl Connections {
     }
 }
 
+/// Why a scenario cannot be used.
 #[derive(Debug, Error)]
 pub enum ScenarioError {
+    /// The file cannot be read.
     #[error("cannot read scenario {path}: {source}")]
     Read {
+        /// the file
         path: PathBuf,
+        /// why
         source: std::io::Error,
     },
+    /// The text is not TOML, or has an unknown key, a missing one, or a value of the wrong type;
+    /// the message starts with `line L, column C (`source line`): `.
     #[error("scenario {path}: {message}")]
-    Parse { path: PathBuf, message: String },
+    Parse {
+        /// the file
+        path: PathBuf,
+        /// what is wrong, and where
+        message: String,
+    },
+    /// A value is out of its range; the message names the key, and its line when the key is in
+    /// the file (`line L (`source line`): key ...`).
     #[error("scenario {path}: {message}")]
-    Invalid { path: PathBuf, message: String },
+    Invalid {
+        /// the file
+        path: PathBuf,
+        /// what is wrong, and where
+        message: String,
+    },
+}
+
+/// A value out of its range: the key at fault (its path of table names and key) and the reason.
+struct Invalid {
+    key: Vec<String>,
+    message: String,
+}
+
+fn invalid(key: &[&str], message: impl Into<String>) -> Invalid {
+    Invalid {
+        key: key.iter().map(|k| k.to_string()).collect(),
+        message: message.into(),
+    }
+}
+
+/// `line L, column C (`source`)` of byte offset `at` in `text`.
+fn location(text: &str, at: usize) -> (usize, usize, &str) {
+    let before = &text[..at.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let line_start = before.rfind('\n').map_or(0, |p| p + 1);
+    let column = before.len() - line_start + 1;
+    let source = text[line_start..].lines().next().unwrap_or("").trim();
+    (line, column, source)
+}
+
+/// The byte offset of the key at `path` (table names, then the key) in `text`, if it is there.
+fn key_offset(text: &str, path: &[String]) -> Option<usize> {
+    let root = toml::de::DeTable::parse(text).ok()?;
+    let mut table = root.get_ref();
+    let (last, tables) = path.split_last()?;
+    for name in tables {
+        match table.get(name.as_str())?.get_ref() {
+            toml::de::DeValue::Table(t) => table = t,
+            _ => return None,
+        }
+    }
+    let (key, _) = table.get_key_value(last.as_str())?;
+    Some(key.span().start)
 }
 
 impl Scenario {
+    /// Reads, parses and validates the scenario file at `path`.
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
         let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
             path: path.into(),
@@ -277,94 +314,123 @@ impl Scenario {
         Self::parse(&text, path)
     }
 
-    /// Parses and validates; errors name the line and column.
+    /// Parses and validates; errors name the line and column, or the key and its line.
     pub fn parse(text: &str, path: &Path) -> Result<Self, ScenarioError> {
         let scenario: Scenario = toml::from_str(text).map_err(|e| {
-            let location = e
+            let at = e
                 .span()
                 .map(|span| {
-                    let before = &text[..span.start.min(text.len())];
-                    let line = before.matches('\n').count() + 1;
-                    let line_start = before.rfind('\n').map_or(0, |p| p + 1);
-                    let column = before.len() - line_start + 1;
                     // The line's text names the key even when the message names only the value.
-                    let source = text[line_start..].lines().next().unwrap_or("").trim();
+                    let (line, column, source) = location(text, span.start);
                     format!("line {line}, column {column} (`{source}`): ")
                 })
                 .unwrap_or_default();
             ScenarioError::Parse {
                 path: path.into(),
-                message: format!("{location}{}", e.message()),
+                message: format!("{at}{}", e.message()),
             }
         })?;
-        scenario
-            .validate()
-            .map_err(|message| ScenarioError::Invalid {
+        scenario.validate().map_err(|bad| {
+            let at = key_offset(text, &bad.key)
+                .map(|offset| {
+                    let (line, _, source) = location(text, offset);
+                    format!("line {line} (`{source}`): ")
+                })
+                .unwrap_or_default();
+            ScenarioError::Invalid {
                 path: path.into(),
-                message,
-            })?;
+                message: format!("{at}{}", bad.message),
+            }
+        })?;
         Ok(scenario)
     }
 
-    fn validate(&self) -> Result<(), String> {
+    fn validate(&self) -> Result<(), Invalid> {
         let e = &self.experiment;
-        if !(e.start.is_finite() && e.stop.is_finite() && e.step.is_finite()) {
-            return Err("experiment start, stop and step must be finite".into());
+        for (key, value) in [("start", e.start), ("stop", e.stop), ("step", e.step)] {
+            if !value.is_finite() {
+                return Err(invalid(
+                    &["experiment", key],
+                    format!("experiment.{key} = {value} is not finite"),
+                ));
+            }
         }
-        if !(e.step > 0.0) || e.stop <= e.start {
-            return Err(format!(
-                "experiment needs step > 0 and stop > start (start {}, stop {}, step {})",
-                e.start, e.stop, e.step
+        if e.step <= 0.0 {
+            return Err(invalid(
+                &["experiment", "step"],
+                format!("experiment.step = {} must be > 0", e.step),
+            ));
+        }
+        if e.stop <= e.start {
+            return Err(invalid(
+                &["experiment", "stop"],
+                format!(
+                    "experiment.stop = {} must be greater than experiment.start = {}",
+                    e.stop, e.start
+                ),
             ));
         }
         let steps = (e.stop - e.start) / e.step;
         // A NaN from an infinite quotient would pass the whole-number test below.
         if steps.is_nan() || steps > MAX_STEPS as f64 {
-            return Err(format!(
-                "(stop - start) / step = {steps} exceeds the limit of {MAX_STEPS} steps"
+            return Err(invalid(
+                &["experiment", "step"],
+                format!(
+                    "(stop - start) / step = {steps} exceeds the limit of {MAX_STEPS} steps: \
+                     experiment.step = {} is too small",
+                    e.step
+                ),
             ));
         }
         if (steps - steps.round()).abs() > 1e-6 {
-            return Err(format!(
-                "(stop - start) / step = {steps} must be a whole number of steps"
-            ));
-        }
-        if !["soft-grasp", "fixed"].contains(&self.controller.policy.as_str()) {
-            return Err(format!(
-                "controller.policy must be \"soft-grasp\" or \"fixed\", got {:?}",
-                self.controller.policy
-            ));
-        }
-        if !["bincode", "json"].contains(&self.controller.encoding.as_str()) {
-            return Err(format!(
-                "controller.encoding must be \"bincode\" or \"json\", got {:?}",
-                self.controller.encoding
+            return Err(invalid(
+                &["experiment", "step"],
+                format!(
+                    "(stop - start) / step = {steps} must be a whole number of steps: \
+                     experiment.step = {} does not divide the run",
+                    e.step
+                ),
             ));
         }
         if self.controller.timeout_ms == 0 {
-            return Err("controller.timeout_ms must be > 0".into());
+            return Err(invalid(
+                &["controller", "timeout_ms"],
+                "controller.timeout_ms must be > 0",
+            ));
         }
         for (name, value) in &self.parameters {
             if let ParameterValue::Real(v) = value {
                 if !v.is_finite() {
-                    return Err(format!("parameter {name:?} = {v} is not finite"));
+                    return Err(invalid(
+                        &["parameters", name],
+                        format!("parameter {name:?} = {v} is not finite"),
+                    ));
                 }
             }
         }
         let c = &self.connections;
         if c.joints == 0 {
-            return Err("connections.joints must be >= 1".into());
+            return Err(invalid(
+                &["connections", "joints"],
+                "connections.joints must be >= 1",
+            ));
         }
         for field in c.state.keys() {
-            if !STATE_SCALARS.iter().any(|(f, _)| f == field)
-                && !STATE_VECTORS.contains(&field.as_str())
-            {
-                return Err(format!("connections.state has no field {field:?}"));
+            if state_field(field).is_none() {
+                return Err(invalid(
+                    &["connections", "state", field],
+                    format!("connections.state has no field {field:?}"),
+                ));
             }
         }
         for field in c.command.keys() {
-            if !COMMAND_FIELDS.contains(&field.as_str()) {
-                return Err(format!("connections.command has no field {field:?}"));
+            if command_field(field).and_then(|f| f.fmu).is_none() {
+                return Err(invalid(
+                    &["connections", "command", field],
+                    format!(
+                        "connections.command has no field {field:?}: use tau_d, brake, tau_r or k_cmd"
+                    ),
+                ));
             }
         }
         Ok(())
@@ -481,12 +547,68 @@ policy = "soft-grasp"
     }
 
     #[test]
+    fn bad_values_name_their_key_and_line() {
+        for (from, to, needle) in [
+            ("step = 0.01", "step = nan", "line 5 (`step = nan`): experiment.step = NaN is not finite"),
+            ("stop = 5.0", "stop = -5.0", "line 4 (`stop = -5.0`): experiment.stop = -5 must be greater than experiment.start = 0"),
+            ("step = 0.01", "step = -0.01", "line 5 (`step = -0.01`): experiment.step = -0.01 must be > 0"),
+            ("step = 0.01", "step = 0.003", "line 5 (`step = 0.003`): (stop - start) / step"),
+            ("\"impact.Fx\" = 30.0", "\"impact.Fx\" = inf", "line 12 (`\"impact.Fx\" = inf`): parameter \"impact.Fx\" = inf"),
+        ] {
+            let bad = GOOD.replace(from, to);
+            let err = Scenario::parse(&bad, Path::new("x.toml")).unwrap_err().to_string();
+            assert!(err.contains(needle), "{to}: {err}");
+        }
+        let bad = format!("{GOOD}\n[connections]\njoints = 0\n");
+        let err = Scenario::parse(&bad, Path::new("x.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("(`joints = 0`): connections.joints must be >= 1"),
+            "{err}"
+        );
+        let bad = format!("{GOOD}\n[connections.state]\nomega = \"w\"\n");
+        let err = Scenario::parse(&bad, Path::new("x.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("(`omega = \"w\"`): connections.state has no field \"omega\""),
+            "{err}"
+        );
+        let bad = GOOD.replace(
+            "policy = \"soft-grasp\"",
+            "policy = \"soft-grasp\"\ntimeout_ms = 0",
+        );
+        let err = Scenario::parse(&bad, Path::new("x.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("line 17 (`timeout_ms = 0`)"), "{err}");
+    }
+
+    #[test]
+    fn the_default_connections_are_the_plants_schema() {
+        let c = Connections::default();
+        assert_eq!(c.state.len(), vsj_protocol::STATE_FIELDS.len());
+        assert_eq!(c.state["base_omega"], "base.omega");
+        assert_eq!(c.state["tau_R"], "tau_R[{i}]");
+        assert_eq!(
+            c.command.keys().collect::<Vec<_>>(),
+            ["brake", "k_cmd", "tau_d", "tau_r"]
+        );
+        assert_eq!(c.contact, "contact");
+    }
+
+    #[test]
     fn bad_values_are_refused() {
         for (from, to) in [
             ("step = 0.01", "step = -0.01"),
             ("stop = 5.0", "stop = 0.0"),
             ("step = 0.01", "step = 0.003"),
             ("policy = \"soft-grasp\"", "policy = \"magic\""),
+            (
+                "policy = \"soft-grasp\"",
+                "policy = \"soft-grasp\"\nencoding = \"xml\"",
+            ),
             ("\"impact.Fx\" = 30.0", "\"impact.Fx\" = nan"),
         ] {
             let bad = GOOD.replace(from, to);

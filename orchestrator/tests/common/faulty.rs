@@ -1,9 +1,11 @@
 //! A faulty controller for fault-injection tests: a Zenoh queryable in the test process that
-//! computes every answer with the real `controller::service::Service` and replies as
-//! controller-svc does, except where its [`Fault`] says otherwise.
+//! forwards every request to a real controller-svc process (soft-grasp, default settings) on a
+//! session of its own, and relays its answers as they come, except where its [`Fault`] says
+//! otherwise. The orchestrator reaches only this queryable: the two sessions are not connected.
 #![allow(dead_code)]
 
-use controller::service::{Answer, PolicyKind, Service, Settings};
+use super::common::{controller_binary, free_port, wait_served, Proc};
+use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
@@ -33,12 +35,13 @@ pub enum Fault {
     },
 }
 
-/// The controller's thread; stopped and joined on drop.
+/// The controller's thread; stopped and joined on drop, with the controller-svc behind it.
 pub struct FaultyController {
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
     /// how many times the fault was injected
     pub injected: Arc<AtomicU32>,
+    _real: Proc,
 }
 
 impl FaultyController {
@@ -47,9 +50,30 @@ impl FaultyController {
     pub fn start(port: u16, fault: Fault) -> Self {
         let stop = Arc::new(AtomicBool::new(false));
         let injected = Arc::new(AtomicU32::new(0));
-        let config =
-            controller::service::zenoh_config(&[format!("tcp/127.0.0.1:{port}")], &[], None)
-                .unwrap();
+        let real_port = free_port();
+        let real = Proc(
+            Command::new(controller_binary())
+                .args(["--listen", &format!("tcp/127.0.0.1:{real_port}")])
+                .args(["--policy", "soft-grasp"])
+                .stdin(Stdio::null())
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .unwrap(),
+        );
+        let upstream = zenoh::open(
+            vsj_zenoh::config(&[], &[format!("tcp/127.0.0.1:{real_port}")], None).unwrap(),
+        )
+        .wait()
+        .unwrap();
+        let forward = upstream
+            .declare_querier(keys::STEP_ALL_RUNS)
+            .timeout(Duration::from_secs(10))
+            .wait()
+            .unwrap();
+        wait_served(&forward);
+        drop(forward);
+        let config = vsj_zenoh::config(&[format!("tcp/127.0.0.1:{port}")], &[], None).unwrap();
         let session = zenoh::open(config).wait().unwrap();
         let queryable = session
             .declare_queryable(keys::STEP_ALL_RUNS)
@@ -63,13 +87,14 @@ impl FaultyController {
         let thread = {
             let (stop, injected) = (stop.clone(), injected.clone());
             std::thread::spawn(move || {
-                serve(session, queryable, token, fault, &stop, &injected);
+                serve(session, upstream, queryable, token, fault, &stop, &injected);
             })
         };
         Self {
             stop,
             thread: Some(thread),
             injected,
+            _real: real,
         }
     }
 
@@ -87,15 +112,40 @@ impl Drop for FaultyController {
     }
 }
 
+/// The real controller's answer: Ok(reply bytes) or Err(error-reply bytes), with their encoding.
+type Relayed = Result<(Vec<u8>, Encoding), (Vec<u8>, Encoding)>;
+
+/// Asks the real controller behind `upstream`, as the orchestrator asked this one.
+fn relay(upstream: &zenoh::Session, key: &str, payload: &[u8], encoding: Encoding) -> Relayed {
+    let replies = upstream
+        .get(key)
+        .payload(payload.to_vec())
+        .encoding(encoding.mime())
+        .timeout(Duration::from_secs(10))
+        .wait()
+        .unwrap();
+    let reply = replies.recv().expect("the real controller did not answer");
+    match reply.result() {
+        Ok(sample) => Ok((
+            sample.payload().to_bytes().into_owned(),
+            Encoding::from_mime(&sample.encoding().to_string()),
+        )),
+        Err(err) => Err((
+            err.payload().to_bytes().into_owned(),
+            Encoding::from_mime(&err.encoding().to_string()),
+        )),
+    }
+}
+
 fn serve(
     session: zenoh::Session,
+    upstream: zenoh::Session,
     queryable: zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
     token: zenoh::liveliness::LivelinessToken,
     fault: Fault,
     stop: &AtomicBool,
     injected: &AtomicU32,
 ) {
-    let mut service = Service::new(Settings::default(), PolicyKind::SoftGrasp).unwrap();
     let mut queryable = Some(queryable);
     let mut token = Some(token);
     let mut asked = 0u32;
@@ -156,13 +206,9 @@ fn serve(
             }
             _ => {}
         }
-        let answer = service.handle(keys::run_of(&key).unwrap_or(""), &payload, encoding);
-        let bytes = match answer {
-            Answer::Reply {
-                mut reply,
-                encoding,
-                ..
-            } => {
+        let bytes = match relay(&upstream, &key, &payload, encoding) {
+            Ok((bytes, encoding)) => {
+                let mut reply: vsj_protocol::StepReply = codec::decode(&bytes, encoding).unwrap();
                 match fault {
                     Fault::Slow { seq: at, delay } if reply.seq == at && asked == 0 => {
                         asked += 1;
@@ -187,10 +233,7 @@ fn serve(
                 }
                 Ok((codec::encode(&reply, encoding).unwrap(), encoding))
             }
-            Answer::Refuse { error, encoding } => Err((
-                codec::encode(&error.error.reply(error.seq), encoding).unwrap(),
-                encoding,
-            )),
+            Err(refusal) => Err(refusal),
         };
         let sent = match bytes {
             Ok((bytes, encoding)) => query
@@ -206,4 +249,5 @@ fn serve(
     drop(token);
     drop(queryable);
     drop(session);
+    drop(upstream);
 }

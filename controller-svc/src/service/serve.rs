@@ -1,0 +1,395 @@
+//! Serving over Zenoh: the step queryable, the per-run settings queryable, the status queryable
+//! (`vsj/@service/status`), the liveliness token, and the watch on the orchestrators' tokens. Runs
+//! are spread over worker threads by a hash of the run id; each worker owns a shard of the
+//! [`Service`] registry and handles its runs' requests and end notices in arrival order.
+
+use super::publish::Publisher;
+use super::registry::{Answer, Freed, Refusal, Service, Status};
+use super::settings::PendingSettings;
+use anyhow::{anyhow, Result};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use vsj_protocol::codec::{self, Encoding, WireError};
+use vsj_protocol::keys::{self, Scope};
+use vsj_protocol::ErrorCode;
+use zenoh::query::Query;
+use zenoh::sample::SampleKind;
+use zenoh::{Session, Wait};
+
+/// How many status queries are answered at once; more get `reply_err` "busy".
+const STATUS_IN_FLIGHT: usize = 4;
+
+/// Sends the reply (and hands its publications to `publisher`), or the refusal.
+fn answer(publisher: Option<&Publisher>, query: &Query, answer: Answer) -> Result<()> {
+    match answer {
+        Answer::Reply(served) => {
+            let bytes =
+                codec::encode(&served.reply, served.encoding).map_err(|e| anyhow!("{e}"))?;
+            query
+                .reply(query.key_expr().clone(), bytes)
+                .encoding(served.encoding.mime())
+                .wait()
+                .map_err(|e| anyhow!("reply: {e}"))?;
+            if let Some(publisher) = publisher {
+                publisher.send(served);
+            }
+        }
+        Answer::Refuse(refusal) => {
+            let bytes = codec::encode(&refusal.error.reply(refusal.seq), refusal.encoding)
+                .map_err(|e| anyhow!("{e}"))?;
+            query
+                .reply_err(bytes)
+                .encoding(refusal.encoding.mime())
+                .wait()
+                .map_err(|e| anyhow!("reply_err: {e}"))?;
+        }
+    }
+    Ok(())
+}
+
+/// How often a worker wakes to check `stop` and free runs.
+const SWEEP_PERIOD: Duration = Duration::from_millis(100);
+
+/// Requests queued per worker beyond which new ones are refused at once. A lockstep run has one
+/// request outstanding, so only a flood reaches it; the bound keeps the flood from growing memory.
+const QUEUE_DEPTH: usize = 4096;
+
+/// What a worker is handed, in the order in which the session received it.
+enum Event {
+    /// a step request
+    Request(Query),
+    /// the orchestrator token of this run went away
+    Ended(String),
+    /// the orchestrator token of this run is (again) declared, e.g. after a link came back
+    Returned(String),
+}
+
+/// The worker of `run` among `workers`: FNV-1a of the id, so that a run always lands on the same
+/// worker, in every process.
+fn worker_of(run: &str, workers: usize) -> usize {
+    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
+    for byte in run.bytes() {
+        hash ^= u64::from(byte);
+        hash = hash.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    (hash % workers.max(1) as u64) as usize
+}
+
+fn lock(shard: &Mutex<Service>) -> std::sync::MutexGuard<'_, Service> {
+    shard.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Serves on one worker until `stop` is set. `run` limits the service to one run id; None serves them all.
+pub fn serve(
+    session: &Session,
+    service: Service,
+    run: Option<&str>,
+    stop: Arc<AtomicBool>,
+) -> Result<Status> {
+    serve_scope(
+        session,
+        service,
+        1,
+        run.map_or(Scope::All, Scope::Run),
+        stop,
+    )
+}
+
+/// Serves the runs of `scope` on `workers` threads until `stop` is set, and returns the final
+/// counts. It declares:
+/// - the step queryable, and the liveliness token `vsj/{scope}/controller/alive`;
+/// - the per-run settings queryable `vsj/{run}/controller/settings` (replies `ok`, or `reply_err`
+///   with the reason);
+/// - a liveliness subscriber on `vsj/{scope}/orchestrator/alive`: a withdrawn token ends its run;
+/// - the status queryable [`keys::SERVICE_STATUS`], answering [`Status`] as JSON.
+///
+/// `service` is the first worker's shard; the others are [`Service::shard`]s of it.
+pub fn serve_scope(
+    session: &Session,
+    service: Service,
+    workers: usize,
+    scope: Scope,
+    stop: Arc<AtomicBool>,
+) -> Result<Status> {
+    let workers = workers.max(1);
+    let chunk = scope.chunk();
+    let step_key = keys::step(&chunk);
+    let alive_key = keys::alive(&chunk);
+    let settings_key = keys::settings(&chunk);
+    let orchestrators_key = keys::orchestrator_alive(&chunk);
+    let pending = service.pending();
+    let default_kind = service.kind();
+    let others: Vec<Service> = (1..workers).map(|_| service.shard()).collect();
+    let shards: Arc<Vec<Mutex<Service>>> = Arc::new(
+        std::iter::once(service)
+            .chain(others)
+            .map(Mutex::new)
+            .collect(),
+    );
+    // refused because a worker's queue was full: no shard saw them
+    let overloaded = Arc::new(AtomicU64::new(0));
+    let (queues, inboxes): (Vec<_>, Vec<_>) = (0..workers)
+        .map(|_| std::sync::mpsc::sync_channel::<Event>(QUEUE_DEPTH))
+        .unzip();
+    let queues = Arc::new(queues);
+
+    // Callbacks: settings arrive while the workers may be busy.
+    let settings_pending = pending.clone();
+    let _settings = session
+        .declare_queryable(&settings_key)
+        .callback(move |query| {
+            let key = query.key_expr().as_str().to_string();
+            let text = query
+                .payload()
+                .map(|p| String::from_utf8_lossy(&p.to_bytes()).into_owned())
+                .unwrap_or_default();
+            let outcome = match keys::run_of(&key) {
+                Some(run) => settings_pending.configure(run, &text, default_kind),
+                None => Err(anyhow!("key {key} names no run")),
+            };
+            let sent = match outcome {
+                Ok(()) => query.reply(query.key_expr().clone(), "ok").wait(),
+                Err(e) => query.reply_err(format!("{e:#}")).wait(),
+            };
+            if let Err(e) = sent {
+                eprintln!("controller-svc: could not answer on {key}: {e}");
+            }
+        })
+        .wait()
+        .map_err(|e| anyhow!("declaring {settings_key}: {e}"))?;
+    let (status_shards, status_pending, status_overloaded) =
+        (shards.clone(), pending.clone(), overloaded.clone());
+    let status_scope = chunk.clone();
+    // The status locks every shard, which waits for a step in progress: it is built on a thread of
+    // its own, never on Zenoh's receive thread (which would stall every run's requests), and at
+    // most STATUS_IN_FLIGHT at a time.
+    let status_in_flight = Arc::new(AtomicUsize::new(0));
+    let _status = session
+        .declare_queryable(keys::SERVICE_STATUS)
+        .callback(move |query| {
+            if status_in_flight.fetch_add(1, Ordering::SeqCst) >= STATUS_IN_FLIGHT {
+                status_in_flight.fetch_sub(1, Ordering::SeqCst);
+                let _ = query
+                    .reply_err("busy: too many status queries at once")
+                    .wait();
+                return;
+            }
+            let (shards, pending, overloaded, scope, in_flight) = (
+                status_shards.clone(),
+                status_pending.clone(),
+                status_overloaded.clone(),
+                status_scope.clone(),
+                status_in_flight.clone(),
+            );
+            let counter = in_flight.clone();
+            let spawned = std::thread::Builder::new()
+                .name("status".into())
+                .spawn(move || {
+                    let status = total_status(&shards, &pending, &overloaded);
+                    let mut json = serde_json::to_value(&status).unwrap_or_default();
+                    json["scope"] = serde_json::Value::String(scope);
+                    let sent = query
+                        .reply(keys::SERVICE_STATUS, json.to_string())
+                        .encoding(Encoding::Json.mime())
+                        .wait();
+                    if let Err(e) = sent {
+                        eprintln!(
+                            "controller-svc: could not answer on {}: {e}",
+                            keys::SERVICE_STATUS
+                        );
+                    }
+                    in_flight.fetch_sub(1, Ordering::SeqCst);
+                });
+            if spawned.is_err() {
+                // no thread to build it on: the query goes unanswered (finalised with no reply)
+                counter.fetch_sub(1, Ordering::SeqCst);
+            }
+        })
+        .wait()
+        .map_err(|e| anyhow!("declaring {}: {e}", keys::SERVICE_STATUS))?;
+    // One ordered stream per worker: the step queries and the token withdrawals of its runs, as the
+    // session received them.
+    let step_queues = queues.clone();
+    let step_overloaded = overloaded.clone();
+    let _queryable = session
+        .declare_queryable(&step_key)
+        .callback(move |query| {
+            let run = keys::run_of(query.key_expr().as_str()).unwrap_or_default();
+            let queue = &step_queues[worker_of(run, step_queues.len())];
+            match queue.try_send(Event::Request(query)) {
+                Ok(()) => {}
+                Err(std::sync::mpsc::TrySendError::Full(Event::Request(query))) => {
+                    step_overloaded.fetch_add(1, Ordering::Relaxed);
+                    let encoding = query
+                        .encoding()
+                        .map_or(Encoding::Bincode, |e| Encoding::from_mime(&e.to_string()));
+                    let refusal = Answer::Refuse(Refusal {
+                        seq: 0,
+                        error: WireError::new(
+                            ErrorCode::Internal,
+                            format!("the service is overloaded: {QUEUE_DEPTH} requests wait on this run's worker"),
+                        ),
+                        encoding,
+                    });
+                    if let Err(e) = answer(None, &query, refusal) {
+                        eprintln!("controller-svc: could not refuse: {e:#}");
+                    }
+                }
+                // Stopping: dropping the query finalises it without a reply.
+                Err(_) => {}
+            }
+        })
+        .wait()
+        .map_err(|e| anyhow!("declaring {step_key}: {e}"))?;
+    let ended_queues = queues.clone();
+    let _orchestrators = session
+        .liveliness()
+        .declare_subscriber(&orchestrators_key)
+        // History: the tokens declared before this service came up are known, so their withdrawal is too.
+        .history(true)
+        .callback(move |sample| {
+            if let Some(run) = keys::run_of(sample.key_expr().as_str()) {
+                let event = match sample.kind() {
+                    SampleKind::Delete => Event::Ended(run.to_string()),
+                    SampleKind::Put => Event::Returned(run.to_string()),
+                };
+                // A full queue loses the notice; the idle timeout still frees the run.
+                let _ = ended_queues[worker_of(run, ended_queues.len())].try_send(event);
+            }
+        })
+        .wait()
+        .map_err(|e| anyhow!("watching {orchestrators_key}: {e}"))?;
+    let _token = session
+        .liveliness()
+        .declare_token(&alive_key)
+        .wait()
+        .map_err(|e| anyhow!("declaring {alive_key}: {e}"))?;
+    eprintln!("controller-svc: serving {step_key} on {workers} worker(s)");
+    std::thread::scope(|scope| {
+        for (shard, inbox) in shards.iter().zip(inboxes) {
+            let stop = &stop;
+            scope.spawn(move || work(session, shard, inbox, stop));
+        }
+    });
+    Ok(total_status(&shards, &pending, &overloaded))
+}
+
+/// One worker: its runs' requests and end notices, in order, and the periodic freeing of its runs.
+fn work(
+    session: &Session,
+    shard: &Mutex<Service>,
+    inbox: std::sync::mpsc::Receiver<Event>,
+    stop: &AtomicBool,
+) {
+    let publisher = Publisher::start(session);
+    let mut last_sweep = Instant::now();
+    while !stop.load(Ordering::Relaxed) {
+        let event = match inbox.recv_timeout(SWEEP_PERIOD) {
+            Ok(event) => Some(event),
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => None,
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
+        };
+        // Freeing on every tick, not only when requests come, bounds memory on a quiet bus.
+        if last_sweep.elapsed() >= SWEEP_PERIOD {
+            last_sweep = Instant::now();
+            let freed = lock(shard).expire(last_sweep);
+            if freed != Freed::default() {
+                eprintln!(
+                    "controller-svc: freed {} run(s) whose orchestrator left, {} idle run(s), {} unused per-run settings",
+                    freed.ended, freed.idle, freed.settings
+                );
+            }
+        }
+        match event {
+            Some(Event::Request(query)) => serve_query(shard, &publisher, &query),
+            Some(Event::Ended(run)) => lock(shard).run_ended(&run, Instant::now()),
+            Some(Event::Returned(run)) => lock(shard).run_returned(&run),
+            None => {}
+        }
+    }
+}
+
+fn serve_query(shard: &Mutex<Service>, publisher: &Publisher, query: &Query) {
+    let key = query.key_expr().as_str().to_string();
+    let encoding = query
+        .encoding()
+        .map_or(Encoding::Bincode, |e| Encoding::from_mime(&e.to_string()));
+    let payload = query
+        .payload()
+        .map(|p| p.to_bytes().into_owned())
+        .unwrap_or_default();
+    let result = {
+        let mut service = lock(shard);
+        match keys::run_of(&key) {
+            Some(key_run) => service.handle(key_run, &payload, encoding),
+            None => {
+                service.refusals += 1;
+                Answer::Refuse(Refusal {
+                    seq: 0,
+                    error: WireError::new(ErrorCode::Run, format!("key {key} names no run")),
+                    encoding,
+                })
+            }
+        }
+    };
+    if let Err(e) = answer(Some(publisher), query, result) {
+        eprintln!("controller-svc: could not answer on {key}: {e:#}");
+    }
+}
+
+/// The counts of every shard, the shared settings store, and the overload refusals.
+fn total_status(
+    shards: &[Mutex<Service>],
+    pending: &PendingSettings,
+    overloaded: &AtomicU64,
+) -> Status {
+    let mut total = Status::default();
+    for shard in shards {
+        total.add(&lock(shard).status());
+    }
+    total.pending_settings = pending.len();
+    total.refusals += overloaded.load(Ordering::Relaxed);
+    total.workers = shards.len();
+    total
+}
+
+/// A raw responder for benchmarks: answers every query on `vsj/*/controller/step` with
+/// `reply_bytes` fixed bytes, decoding nothing. It is the baseline that the lockstep overhead is measured against.
+pub fn echo(session: &Session, reply_bytes: usize, stop: Arc<AtomicBool>) -> Result<()> {
+    let queryable = session
+        .declare_queryable(keys::STEP_ALL_RUNS)
+        .wait()
+        .map_err(|e| anyhow!("declaring the echo queryable: {e}"))?;
+    let _token = session
+        .liveliness()
+        .declare_token(keys::alive("*"))
+        .wait()
+        .map_err(|e| anyhow!("declaring the token: {e}"))?;
+    let reply = vec![0u8; reply_bytes];
+    while !stop.load(Ordering::Relaxed) {
+        if let Ok(Some(query)) = queryable.recv_timeout(Duration::from_millis(100)) {
+            let _ = query
+                .reply(query.key_expr().clone(), reply.clone())
+                .encoding(Encoding::Bincode.mime())
+                .wait();
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_run_always_lands_on_the_same_worker_and_runs_spread_over_them() {
+        assert_eq!(worker_of("a-0", 1), 0);
+        assert_eq!(worker_of("a-17", 4), worker_of("a-17", 4));
+        let mut per_worker = [0usize; 2];
+        for i in 0..100 {
+            per_worker[worker_of(&format!("a-{i}"), 2)] += 1;
+        }
+        assert!(per_worker.iter().all(|&n| n >= 30), "{per_worker:?}");
+    }
+}

@@ -1,0 +1,214 @@
+//! The controller's settings: the `--config` file (one TOML table per policy), and the per-run
+//! settings that arrive on `vsj/{run}/controller/settings` (additive to SPEC §3,
+//! docs/wire-format.md) and wait for the run's next `seq == 0`.
+
+use crate::policy::{FixedStiffness, FixedStiffnessConfig, Policy, SoftGrasp, SoftGraspConfig};
+use anyhow::{anyhow, Context, Result};
+use serde::Deserialize;
+use std::collections::HashMap;
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use vsj_protocol::{keys, PolicyKind};
+
+/// The service's configuration file (TOML): one table per policy.
+#[derive(Clone, Debug, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Settings {
+    /// `[soft_grasp]`
+    pub soft_grasp: SoftGraspConfig,
+    /// `[fixed]`
+    pub fixed: FixedStiffnessConfig,
+}
+
+impl Settings {
+    /// Reads and validates a settings file; errors name the line.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let settings: Settings = toml::from_str(&text).map_err(|e| {
+            let line = e
+                .span()
+                .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+            anyhow!(
+                "{}{}: {}",
+                path.display(),
+                line.map(|l| format!(", line {l}")).unwrap_or_default(),
+                e.message()
+            )
+        })?;
+        // Build both policies once, so that bad settings fail at start-up, not mid-run.
+        settings.policy(PolicyKind::SoftGrasp)?;
+        settings.policy(PolicyKind::Fixed)?;
+        Ok(settings)
+    }
+
+    /// A fresh policy of `kind`.
+    pub fn policy(&self, kind: PolicyKind) -> Result<Box<dyn Policy + Send>> {
+        Ok(match kind {
+            PolicyKind::SoftGrasp => Box::new(
+                SoftGrasp::new(self.soft_grasp.clone())
+                    .map_err(|e| anyhow!("soft-grasp settings: {e}"))?,
+            ),
+            PolicyKind::Fixed => Box::new(
+                FixedStiffness::new(self.fixed.clone())
+                    .map_err(|e| anyhow!("fixed settings: {e}"))?,
+            ),
+        })
+    }
+}
+
+/// Settings for one run, sent by the orchestrator on `vsj/{run}/controller/settings` before the run's
+/// `seq == 0` request. This is how one shared controller pool runs every case of a sweep, each with
+/// its own policy and controller-model mismatch; the step wire format is untouched.
+///
+/// The payload is TOML text: an optional `policy = "soft-grasp" | "fixed"` (default: the service's
+/// `--policy`) and the `[soft_grasp]` / `[fixed]` tables of [`Settings`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunSettings {
+    /// the policy the run gets
+    pub kind: PolicyKind,
+    /// its settings
+    pub settings: Settings,
+}
+
+impl RunSettings {
+    /// Parses and validates (both policies are built once, so that bad settings are refused here).
+    pub fn parse(text: &str, default_kind: PolicyKind) -> Result<Self> {
+        let mut table: toml::Table =
+            toml::from_str(text).map_err(|e| anyhow!("per-run settings: {}", e.message()))?;
+        let kind = match table.remove("policy") {
+            None => default_kind,
+            Some(toml::Value::String(s)) => s.parse().map_err(|e: String| anyhow!(e))?,
+            Some(other) => {
+                return Err(anyhow!(
+                    "per-run settings: policy must be a string, got {other}"
+                ))
+            }
+        };
+        let settings: Settings = toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| anyhow!("per-run settings: {}", e.message()))?;
+        settings.policy(PolicyKind::SoftGrasp)?;
+        settings.policy(PolicyKind::Fixed)?;
+        Ok(Self { kind, settings })
+    }
+}
+
+/// The largest per-run settings text accepted (the same as the default step payload limit).
+pub const MAX_SETTINGS_BYTES: usize = 64 * 1024;
+/// How many runs may have settings waiting at once; entries expire with the idle timeout.
+pub const MAX_PENDING_SETTINGS: usize = 4096;
+
+/// Per-run settings received and not yet used, by run id, with when they arrived. Shared between the
+/// settings queryable's callback and the workers; the next `seq == 0` of a run takes (consumes) its
+/// entry, and entries nobody takes expire with the idle timeout.
+#[derive(Clone, Debug, Default)]
+pub struct PendingSettings(Arc<Mutex<HashMap<String, (RunSettings, Instant)>>>);
+
+impl PendingSettings {
+    /// Stores `text` for the next start of `run`, or says why it is refused.
+    pub fn configure(&self, run: &str, text: &str, default_kind: PolicyKind) -> Result<()> {
+        self.configure_at(run, text, default_kind, Instant::now())
+    }
+
+    /// [`PendingSettings::configure`] with the arrival time given.
+    pub fn configure_at(
+        &self,
+        run: &str,
+        text: &str,
+        default_kind: PolicyKind,
+        now: Instant,
+    ) -> Result<()> {
+        keys::validate_run(run).map_err(|e| anyhow!(e))?;
+        if text.len() > MAX_SETTINGS_BYTES {
+            return Err(anyhow!(
+                "per-run settings of {} bytes exceed the limit of {MAX_SETTINGS_BYTES} bytes",
+                text.len()
+            ));
+        }
+        let settings = RunSettings::parse(text, default_kind)?;
+        let mut pending = self.lock();
+        if pending.len() >= MAX_PENDING_SETTINGS && !pending.contains_key(run) {
+            return Err(anyhow!(
+                "{MAX_PENDING_SETTINGS} runs already have settings waiting: start them, or wait \
+                 until unused ones expire"
+            ));
+        }
+        pending.insert(run.to_string(), (settings, now));
+        Ok(())
+    }
+
+    /// How many runs have settings waiting.
+    pub fn len(&self) -> usize {
+        self.lock().len()
+    }
+
+    /// Whether no settings are waiting.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    pub(crate) fn take(&self, run: &str) -> Option<RunSettings> {
+        self.lock().remove(run).map(|(settings, _)| settings)
+    }
+
+    /// Drops the settings older than `timeout` at `now`; returns how many.
+    pub(crate) fn expire(&self, now: Instant, timeout: Duration) -> usize {
+        let mut pending = self.lock();
+        let before = pending.len();
+        pending.retain(|_, (_, at)| now.saturating_duration_since(*at) <= timeout);
+        before - pending.len()
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, HashMap<String, (RunSettings, Instant)>> {
+        self.0.lock().unwrap_or_else(|p| p.into_inner())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bad_per_run_settings_are_refused_with_the_reason_and_change_nothing() {
+        let pending = PendingSettings::default();
+        for (text, needle) in [
+            ("[soft_grasp]\nbogus = 1\n", "bogus"),
+            ("policy = \"magic\"\n", "magic"),
+            ("policy = 3\n", "policy"),
+            ("[fixed]\nstiffness = -1.0\n", "stiffness"),
+            ("not toml", "per-run settings"),
+        ] {
+            let err = pending
+                .configure("a", text, PolicyKind::SoftGrasp)
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains(needle), "{text:?}: {err}");
+        }
+        assert!(pending.configure("a/b", "", PolicyKind::SoftGrasp).is_err());
+        assert!(pending.is_empty());
+    }
+
+    #[test]
+    fn per_run_settings_are_bounded_in_size_and_in_number() {
+        let pending = PendingSettings::default();
+        let kind = PolicyKind::SoftGrasp;
+        let fixed = "policy = \"fixed\"\n";
+        let padded = format!("{fixed}#{}\n", "x".repeat(MAX_SETTINGS_BYTES));
+        let err = pending.configure("big", &padded, kind).unwrap_err();
+        assert!(err.to_string().contains("exceed the limit"), "{err}");
+        assert_eq!(pending.len(), 0);
+        for i in 0..MAX_PENDING_SETTINGS {
+            pending.configure(&format!("r{i}"), fixed, kind).unwrap();
+        }
+        let err = pending.configure("one-more", fixed, kind).unwrap_err();
+        assert!(
+            err.to_string().contains("already have settings waiting"),
+            "{err}"
+        );
+        // a run that has settings waiting may replace them
+        pending.configure("r0", fixed, kind).unwrap();
+        assert_eq!(pending.len(), MAX_PENDING_SETTINGS);
+    }
+}

@@ -1,0 +1,104 @@
+//! Opening one case, the same way for `run`, `compare` and `sweep`: the FMU with the scenario's
+//! start values, and, when a controller takes part, the wiring of its messages and the link to it
+//! (its liveliness awaited, its per-run settings sent).
+
+use crate::fmu::Slave;
+use crate::link::Controller;
+use crate::lockstep::{Link, Lockstep, Recovery, Wiring};
+use crate::scenario::{OnFailure, Scenario};
+use anyhow::{bail, Result};
+use std::time::Duration;
+use zenoh::Session;
+
+/// Where a case's controller is reached.
+pub struct ControllerAt<'a> {
+    /// the session it is reachable on
+    pub session: &'a Session,
+    /// the `{run}` of its keys
+    pub run_id: &'a str,
+    /// per-run settings to send before the first step (TOML, docs/wire-format.md)
+    pub settings: Option<&'a str>,
+    /// wait at least this long for its liveliness token, whatever the scenario's `wait_ms`
+    pub wait_at_least: Duration,
+}
+
+/// An opened case: the FMU, initialized, and the controller's link, if any.
+pub struct OpenCase {
+    /// the FMU
+    pub slave: Slave,
+    /// the wiring and the controller; None steps the FMU alone
+    pub controller: Option<(Wiring, Controller)>,
+    run_id: String,
+    recovery: Recovery,
+}
+
+/// Loads the FMU (instance `instance`), applies the scenario's start values and initializes it;
+/// with a controller, resolves the wiring, connects, and sends the run's settings. A failure
+/// policy of `resume` needs an FMU that can save and restore its state: refused here otherwise.
+pub fn open_case(
+    scenario: &Scenario,
+    instance: &str,
+    controller: Option<ControllerAt>,
+) -> Result<OpenCase> {
+    let e = &scenario.experiment;
+    let slave = Slave::open(
+        &scenario.fmu.path,
+        instance,
+        &scenario.parameters,
+        e.start,
+        e.stop,
+    )?;
+    let recovery = Recovery::of(&scenario.controller);
+    let Some(at) = controller else {
+        return Ok(OpenCase {
+            slave,
+            controller: None,
+            run_id: String::new(),
+            recovery,
+        });
+    };
+    if recovery.on_failure == OnFailure::Resume && !slave.can_get_and_set_state() {
+        bail!(
+            "on_failure = \"resume\" needs an FMU that can save and restore its state, and the \
+             modelDescription.xml of {} does not declare canGetAndSetFMUstate=\"true\": use \
+             on_failure = \"abort\"",
+            scenario.fmu.path.display()
+        );
+    }
+    let wiring = Wiring::resolve(&slave, &scenario.connections)?;
+    let c = &scenario.controller;
+    let timeout = Duration::from_millis(c.timeout_ms);
+    let wait = Duration::from_millis(c.wait_ms).max(at.wait_at_least);
+    // Held until the case ends: its orchestrator token tells the controller when to free the run.
+    let link = Controller::connect(at.session, at.run_id, c.encoding, timeout, wait)?;
+    if let Some(text) = at.settings {
+        vsj_zenoh::configure_run(at.session, at.run_id, text, timeout)?;
+    }
+    Ok(OpenCase {
+        slave,
+        controller: Some((wiring, link)),
+        run_id: at.run_id.to_string(),
+        recovery,
+    })
+}
+
+impl OpenCase {
+    /// The case's lockstep loop, with the scenario's failure policy.
+    pub fn lockstep<'a>(&'a mut self, scenario: &'a Scenario) -> Lockstep<'a> {
+        Lockstep {
+            scenario,
+            run_id: &self.run_id,
+            slave: &mut self.slave,
+            link: self
+                .controller
+                .as_ref()
+                .map(|(wiring, controller)| Link { controller, wiring }),
+            recovery: self.recovery,
+        }
+    }
+
+    /// The joint count of the command, with a controller.
+    pub fn joints(&self) -> Option<usize> {
+        self.controller.as_ref().map(|(w, _)| w.joints())
+    }
+}
