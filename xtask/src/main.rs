@@ -1,5 +1,6 @@
 //! Build tasks. `cargo xtask fmu` builds the plant library in release mode and packages
-//! `target/fmu/vsj_space_manipulator.fmu`.
+//! `target/fmu/vsj_space_manipulator.fmu`; `cargo xtask test-fmus` builds and packages the test
+//! FMUs of `tests/fmus` (other models than our plant, FMI 2.0 and 3.0) as `target/fmu/tests/*.fmu`.
 
 use anyhow::{bail, Context, Result};
 use std::io::Write;
@@ -21,70 +22,140 @@ fn target_dir(root: &Path) -> PathBuf {
         .unwrap_or_else(|| root.join("target"))
 }
 
-fn build_library(root: &Path) -> Result<PathBuf> {
+/// Builds the cdylibs of `packages` in release mode.
+fn build_libraries(root: &Path, packages: &[String]) -> Result<()> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let status = Command::new(cargo)
+    let mut command = Command::new(cargo);
+    command
         .current_dir(root)
-        .args(["build", "--release", "--package", "plant-fmu", "--lib"])
-        .status()
-        .context("running cargo build")?;
-    if !status.success() {
-        bail!("cargo build of plant-fmu failed");
+        .args(["build", "--release", "--lib"]);
+    for p in packages {
+        command.args(["--package", p]);
     }
+    let status = command.status().context("running cargo build")?;
+    if !status.success() {
+        bail!("cargo build of {} failed", packages.join(", "));
+    }
+    Ok(())
+}
+
+/// The built `lib<name>.so`.
+fn library(root: &Path, name: &str) -> Result<PathBuf> {
     let lib = target_dir(root)
         .join("release")
-        .join(format!("lib{MODEL_IDENTIFIER}.so"));
+        .join(format!("lib{name}.so"));
     if !lib.exists() {
         bail!("expected the built library at {}", lib.display());
     }
     Ok(lib)
 }
 
-fn package(root: &Path, lib: &Path) -> Result<PathBuf> {
-    let out_dir = root.join("target").join("fmu");
-    std::fs::create_dir_all(&out_dir)?;
-    let fmu = out_dir.join(format!("{MODEL_IDENTIFIER}.fmu"));
-    let tmp = out_dir.join(format!("{MODEL_IDENTIFIER}.fmu.partial"));
+/// Zips `entries` (archive name, bytes) into `fmu`, through a temporary file so that a failed
+/// run never leaves a half-written FMU behind.
+fn package(fmu: &Path, entries: &[(String, Vec<u8>)]) -> Result<()> {
+    let out_dir = fmu.parent().context("an FMU path has a folder")?;
+    std::fs::create_dir_all(out_dir)?;
+    let mut tmp = fmu.as_os_str().to_owned();
+    tmp.push(".partial");
+    let tmp = PathBuf::from(tmp);
     let file =
         std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
     let mut zip = zip::ZipWriter::new(file);
     let options = zip::write::SimpleFileOptions::default()
         .compression_method(zip::CompressionMethod::Deflated);
-    let entries = [
-        (
-            "modelDescription.xml".to_string(),
-            root.join("modelDescription/modelDescription.xml"),
-        ),
-        (
-            format!("binaries/linux64/{MODEL_IDENTIFIER}.so"),
-            lib.to_path_buf(),
-        ),
-        (
-            "documentation/index.html".to_string(),
-            root.join("plant-fmu/documentation/index.html"),
-        ),
-    ];
-    for (name, source) in entries {
-        let bytes =
-            std::fs::read(&source).with_context(|| format!("reading {}", source.display()))?;
-        zip.start_file(name, options)?;
-        zip.write_all(&bytes)?;
+    for (name, bytes) in entries {
+        zip.start_file(name.as_str(), options)?;
+        zip.write_all(bytes)?;
     }
     zip.finish()?;
-    std::fs::rename(&tmp, &fmu)?;
+    std::fs::rename(&tmp, fmu)?;
+    Ok(())
+}
+
+fn read(path: &Path) -> Result<Vec<u8>> {
+    std::fs::read(path).with_context(|| format!("reading {}", path.display()))
+}
+
+fn plant_fmu(root: &Path) -> Result<PathBuf> {
+    build_libraries(root, &["plant-fmu".to_string()])?;
+    let lib = library(root, MODEL_IDENTIFIER)?;
+    let fmu = root
+        .join("target")
+        .join("fmu")
+        .join(format!("{MODEL_IDENTIFIER}.fmu"));
+    package(
+        &fmu,
+        &[
+            (
+                "modelDescription.xml".to_string(),
+                read(&root.join("modelDescription/modelDescription.xml"))?,
+            ),
+            (
+                format!("binaries/linux64/{MODEL_IDENTIFIER}.so"),
+                read(&lib)?,
+            ),
+            (
+                "documentation/index.html".to_string(),
+                read(&root.join("plant-fmu/documentation/index.html"))?,
+            ),
+        ],
+    )?;
     Ok(fmu)
+}
+
+/// The test FMUs: each model of `test_fmu_models::CATALOG` is built by the cdylib package
+/// `fmu-<identifier with dashes>` and packaged with the modelDescription.xml written from its
+/// table, its binary in the platform folder of its FMI version.
+fn test_fmus(root: &Path) -> Result<Vec<PathBuf>> {
+    use test_fmu_models::{FmiVersion, CATALOG};
+    let packages: Vec<String> = CATALOG
+        .iter()
+        .map(|m| format!("fmu-{}", m.info.identifier.replace('_', "-")))
+        .collect();
+    build_libraries(root, &packages)?;
+    let mut written = vec![];
+    for model in CATALOG {
+        let id = model.info.identifier;
+        let platform = match model.info.version {
+            FmiVersion::V2 => "linux64",
+            FmiVersion::V3 => "x86_64-linux",
+        };
+        let fmu = root
+            .join("target")
+            .join("fmu")
+            .join("tests")
+            .join(format!("{id}.fmu"));
+        package(
+            &fmu,
+            &[
+                (
+                    "modelDescription.xml".to_string(),
+                    (model.model_description)().into_bytes(),
+                ),
+                (
+                    format!("binaries/{platform}/{id}.so"),
+                    read(&library(root, id)?)?,
+                ),
+            ],
+        )?;
+        written.push(fmu);
+    }
+    Ok(written)
 }
 
 fn main() -> Result<()> {
     let task = std::env::args().nth(1).unwrap_or_default();
     match task.as_str() {
         "fmu" => {
-            let root = workspace_root();
-            let lib = build_library(&root)?;
-            let fmu = package(&root, &lib)?;
-            println!("{}", fmu.display());
+            println!("{}", plant_fmu(&workspace_root())?.display());
             Ok(())
         }
-        _ => bail!("usage: cargo xtask fmu"),
+        "test-fmus" => {
+            for fmu in test_fmus(&workspace_root())? {
+                println!("{}", fmu.display());
+            }
+            Ok(())
+        }
+        _ => bail!("usage: cargo xtask fmu | cargo xtask test-fmus"),
     }
 }

@@ -1,0 +1,252 @@
+//! `modelDescription.xml` of a model, written from its [`Info`] and variable table, in the
+//! model's FMI version. It declares only what the FMI layer implements, and avoids what the `fmi`
+//! 0.8 parsers refuse although the standard allows it (`canHandleMultipleSetPerTimeInstant`,
+//! annotations in a variable, and `unit` on an FMI 3.0 variable).
+
+use crate::{Causality, FmiVersion, Info, Model, Type, Value, Variability, Variable};
+use std::fmt::Write;
+
+fn escape(text: &str) -> String {
+    text.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+fn number(x: f64) -> String {
+    // Debug is the shortest text that reads back as the same f64 (and is a valid xs:double).
+    format!("{x:?}")
+}
+
+fn value_text(value: Value) -> String {
+    match value {
+        Value::Float64(x) => number(x),
+        Value::Int32(i) => i.to_string(),
+        Value::UInt64(u) => u.to_string(),
+        Value::Boolean(b) => b.to_string(),
+    }
+}
+
+fn causality(c: Causality) -> &'static str {
+    match c {
+        Causality::Parameter => "parameter",
+        Causality::Input => "input",
+        Causality::Output => "output",
+        Causality::Independent => "independent",
+    }
+}
+
+fn variability(v: Variability) -> &'static str {
+    match v {
+        Variability::Fixed => "fixed",
+        Variability::Tunable => "tunable",
+        Variability::Discrete => "discrete",
+        Variability::Continuous => "continuous",
+    }
+}
+
+/// The common attributes of a variable element: name, value reference, description, causality,
+/// variability, and `initial="exact"` on parameters.
+fn attributes(v: &Variable) -> String {
+    let mut a = format!(
+        "name=\"{}\" valueReference=\"{}\" description=\"{}\" causality=\"{}\" variability=\"{}\"",
+        escape(v.name),
+        v.vr,
+        escape(v.description),
+        causality(v.causality),
+        variability(v.variability)
+    );
+    if v.causality == Causality::Parameter {
+        a.push_str(" initial=\"exact\"");
+    }
+    a
+}
+
+fn header(out: &mut String, info: &Info) {
+    let (start, stop, step) = info.default_experiment;
+    let _ = writeln!(out, "  <LogCategories>");
+    let _ = writeln!(
+        out,
+        "    <Category name=\"logEvents\" description=\"Steps and state changes\"/>"
+    );
+    let _ = writeln!(
+        out,
+        "    <Category name=\"logStatusError\" description=\"Refused calls and values\"/>"
+    );
+    let _ = writeln!(out, "  </LogCategories>");
+    let _ = writeln!(
+        out,
+        "  <DefaultExperiment startTime=\"{}\" stopTime=\"{}\" stepSize=\"{}\"/>",
+        number(start),
+        number(stop),
+        number(step)
+    );
+}
+
+fn state_capability(info: &Info, attribute: &str) -> String {
+    match info.can_get_and_set_state {
+        None => String::new(),
+        Some(flag) => format!("\n    {attribute}=\"{flag}\""),
+    }
+}
+
+fn fmi2(info: &Info, vars: &[Variable]) -> String {
+    let mut out = String::new();
+    let _ = write!(
+        out,
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<fmiModelDescription\n  fmiVersion=\"2.0\"\n  \
+         modelName=\"{id}\"\n  guid=\"{token}\"\n  description=\"{description}\"\n  \
+         generationTool=\"vsj-cosim test-fmu-models\"\n  variableNamingConvention=\"structured\"\n  \
+         numberOfEventIndicators=\"0\">\n  <CoSimulation\n    modelIdentifier=\"{id}\"\n    \
+         canHandleVariableCommunicationStepSize=\"true\"\n    \
+         canNotUseMemoryManagementFunctions=\"true\"{state}/>\n",
+        id = info.identifier,
+        token = info.token,
+        description = escape(info.description),
+        state = state_capability(info, "canGetAndSetFMUstate"),
+    );
+    header(&mut out, info);
+    let _ = writeln!(out, "  <ModelVariables>");
+    for (i, v) in vars.iter().enumerate() {
+        let element = match v.ty {
+            Type::Float64 => "Real",
+            Type::Int32 => "Integer",
+            Type::Boolean => "Boolean",
+            Type::UInt64 => unreachable!("FMI 2.0 models have no UInt64 (the table test checks)"),
+        };
+        let start = v
+            .start
+            .map(|s| format!(" start=\"{}\"", value_text(s)))
+            .unwrap_or_default();
+        let _ = writeln!(out, "    <!-- index {} -->", i + 1);
+        let _ = writeln!(out, "    <ScalarVariable {}>", attributes(v));
+        let _ = writeln!(out, "      <{element}{start}/>");
+        let _ = writeln!(out, "    </ScalarVariable>");
+    }
+    let _ = writeln!(out, "  </ModelVariables>");
+    let outputs: Vec<usize> = vars
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.causality == Causality::Output)
+        .map(|(i, _)| i + 1)
+        .collect();
+    let _ = writeln!(out, "  <ModelStructure>");
+    let _ = writeln!(out, "    <Outputs>");
+    for i in &outputs {
+        // the outputs are functions of the state: no direct feedthrough from an input
+        let _ = writeln!(out, "      <Unknown index=\"{i}\" dependencies=\"\"/>");
+    }
+    let _ = writeln!(out, "    </Outputs>");
+    let _ = writeln!(out, "    <InitialUnknowns>");
+    for i in &outputs {
+        let _ = writeln!(out, "      <Unknown index=\"{i}\"/>");
+    }
+    let _ = writeln!(out, "    </InitialUnknowns>");
+    let _ = writeln!(out, "  </ModelStructure>");
+    let _ = writeln!(out, "</fmiModelDescription>");
+    out
+}
+
+fn fmi3(info: &Info, vars: &[Variable]) -> String {
+    let mut out = String::new();
+    let _ = write!(
+        out,
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<fmiModelDescription\n  fmiVersion=\"3.0\"\n  \
+         modelName=\"{id}\"\n  instantiationToken=\"{token}\"\n  description=\"{description}\"\n  \
+         generationTool=\"vsj-cosim test-fmu-models\"\n  variableNamingConvention=\"structured\">\n  \
+         <CoSimulation\n    modelIdentifier=\"{id}\"\n    \
+         canHandleVariableCommunicationStepSize=\"true\"\n    \
+         fixedInternalStepSize=\"{dt}\"\n    hasEventMode=\"false\"{state}/>\n",
+        id = info.identifier,
+        token = info.token,
+        description = escape(info.description),
+        dt = number(info.internal_step),
+        state = state_capability(info, "canGetAndSetFMUState"),
+    );
+    header(&mut out, info);
+    let _ = writeln!(out, "  <ModelVariables>");
+    for v in vars {
+        let element = match v.ty {
+            Type::Float64 => "Float64",
+            Type::Int32 => "Int32",
+            Type::UInt64 => "UInt64",
+            Type::Boolean => "Boolean",
+        };
+        let start = v
+            .start
+            .map(|s| format!(" start=\"{}\"", value_text(s)))
+            .unwrap_or_default();
+        let _ = writeln!(out, "    <{element} {}{start}/>", attributes(v));
+    }
+    let _ = writeln!(out, "  </ModelVariables>");
+    let _ = writeln!(out, "  <ModelStructure>");
+    let outputs = vars.iter().filter(|v| v.causality == Causality::Output);
+    for v in outputs.clone() {
+        let _ = writeln!(
+            out,
+            "    <Output valueReference=\"{}\" dependencies=\"\"/>",
+            v.vr
+        );
+    }
+    for v in outputs {
+        let _ = writeln!(out, "    <InitialUnknown valueReference=\"{}\"/>", v.vr);
+    }
+    let _ = writeln!(out, "  </ModelStructure>");
+    let _ = writeln!(out, "</fmiModelDescription>");
+    out
+}
+
+/// The `modelDescription.xml` of `M`.
+pub fn model_description<M: Model>() -> String {
+    match M::INFO.version {
+        FmiVersion::V2 => fmi2(&M::INFO, M::VARIABLES),
+        FmiVersion::V3 => fmi3(&M::INFO, M::VARIABLES),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::{FmiVersion, CATALOG};
+
+    #[test]
+    fn every_description_is_well_formed_and_lists_the_table() {
+        for fmu in CATALOG {
+            let xml = (fmu.model_description)();
+            let doc = roxmltree::Document::parse(&xml).unwrap_or_else(|e| panic!("{e}\n{xml}"));
+            let root = doc.root_element();
+            let version = root.attribute("fmiVersion").unwrap();
+            let token = match fmu.info.version {
+                FmiVersion::V2 => (version == "2.0").then(|| root.attribute("guid")),
+                FmiVersion::V3 => (version == "3.0").then(|| root.attribute("instantiationToken")),
+            };
+            assert_eq!(token.flatten(), Some(fmu.info.token));
+            let names: Vec<&str> = root
+                .descendants()
+                .filter(|n| n.attribute("valueReference").is_some() && n.has_attribute("name"))
+                .map(|n| n.attribute("name").unwrap())
+                .collect();
+            let table: Vec<&str> = fmu.variables.iter().map(|v| v.name).collect();
+            assert_eq!(names, table, "in model order");
+            let cs = root
+                .children()
+                .find(|n| n.has_tag_name("CoSimulation"))
+                .unwrap();
+            assert_eq!(cs.attribute("modelIdentifier"), Some(fmu.info.identifier));
+            let flag = cs
+                .attribute("canGetAndSetFMUstate")
+                .or(cs.attribute("canGetAndSetFMUState"));
+            assert_eq!(
+                flag.map(|f| f == "true"),
+                fmu.info.can_get_and_set_state,
+                "{}",
+                fmu.info.identifier
+            );
+        }
+    }
+
+    #[test]
+    fn descriptions_escape_their_text() {
+        let xml = super::model_description::<crate::Dahlquist>();
+        assert!(xml.contains("|x| &lt;= tolerance |x0|"));
+    }
+}
