@@ -1,5 +1,5 @@
-//! The co-simulation master (SPEC.md §5): loads any FMI 2.0 Co-Simulation FMU with the `fmi`
-//! crate, asks a controller over Zenoh for each communication step's command, and steps both in
+//! The co-simulation master (SPEC.md §5): loads any FMI 2.0 or FMI 3.0 Co-Simulation FMU with the
+//! `fmi` crate ([`fmu`]), asks a controller over Zenoh for each communication step's command, and steps both in
 //! lockstep. It writes trajectories, metrics and plots, and runs parameter sweeps concurrently over
 //! a controller pool ([`sweep`]). When the controller fails mid-run, the run aborts (the default) or
 //! resumes from an FMU checkpoint with the controller's run rebuilt by replay ([`lockstep`]).
@@ -9,6 +9,7 @@
 pub mod app;
 pub mod bench;
 pub mod fmu;
+pub mod info;
 pub mod link;
 pub mod load;
 pub mod lockstep;
@@ -19,4 +20,5 @@ pub mod process;
 pub mod record;
 /// Scenario files live in their own crate, so that other tools (and the fuzzer) can parse them.
 pub use vsj_scenario as scenario;
+pub mod stdout;
 pub mod sweep;

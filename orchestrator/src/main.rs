@@ -3,12 +3,14 @@
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use orchestrator::app::{self, ControllerMode, Network};
+use orchestrator::{outln, stdout};
 use std::path::PathBuf;
+use std::process::ExitCode;
 
 #[derive(Parser)]
 #[command(
     version,
-    about = "Co-simulation master: an FMI 2.0 CS FMU and a Zenoh controller in lockstep"
+    about = "Co-simulation master: an FMI 2.0 or 3.0 CS FMU and a Zenoh controller in lockstep"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -123,7 +125,7 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// List an FMU's variables
+    /// Show an FMU's model description: FMI version, interfaces, capabilities, variables
     Info { fmu: PathBuf },
     /// Print a line per stiffness sample of a run
     Monitor {
@@ -152,8 +154,24 @@ fn network(n: Net) -> Network {
     }
 }
 
-fn main() -> Result<()> {
+/// Ends quietly and successfully when stdout is closed (`orchestrator info X.fmu | head`); any
+/// other error prints as a returned `Result` would.
+fn main() -> ExitCode {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
+    stdout::quiet_on_closed_stdout();
+    match std::panic::catch_unwind(run) {
+        Ok(Ok(())) => ExitCode::SUCCESS,
+        Ok(Err(e)) if stdout::is_closed(&e) => ExitCode::SUCCESS,
+        Ok(Err(e)) => {
+            eprintln!("Error: {e:?}");
+            ExitCode::FAILURE
+        }
+        Err(panic) if stdout::is_closed_panic(&*panic) => ExitCode::SUCCESS,
+        Err(panic) => std::panic::resume_unwind(panic),
+    }
+}
+
+fn run() -> Result<()> {
     match Cli::parse().command {
         Command::Run { args, policy } => {
             let out = app::run(
@@ -183,7 +201,7 @@ fn main() -> Result<()> {
             out,
             rounds,
         } => {
-            print!("{}", orchestrator::bench::run(&scenario, &out, rounds)?);
+            stdout::write(&orchestrator::bench::run(&scenario, &out, rounds)?)?;
         }
         Command::Sweep {
             scenario,
@@ -227,10 +245,10 @@ fn main() -> Result<()> {
                 show_progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
             };
             let outcome = sweep::run(&scenario, &options)?;
-            println!(
+            outln!(
                 "{}",
                 serde_json::to_string_pretty(&outcome.summary["aggregate"])?
-            );
+            )?;
             eprintln!(
                 "{} runs on {} workers in {:.2} s; results in {}",
                 outcome.runs.len(),
@@ -239,11 +257,9 @@ fn main() -> Result<()> {
                 out.display()
             );
         }
-        Command::Info { fmu } => {
-            for (name, vr, kind, causality, description) in orchestrator::fmu::describe(&fmu)? {
-                println!("{vr:>4}  {causality:<10} {kind:<8} {name:<20} {description}");
-            }
-        }
+        Command::Info { fmu } => stdout::write(&orchestrator::info::render(
+            &orchestrator::fmu::describe(&fmu)?,
+        ))?,
         Command::Monitor { net, count } => orchestrator::monitor::run(&network(net), count)?,
     }
     Ok(())

@@ -31,10 +31,13 @@ pub fn run(net: &Network, count: Option<u64>) -> Result<()> {
             .map_err(|e| anyhow!("subscription ended: {e}"))?;
         let encoding = Encoding::from_mime(&sample.encoding().to_string());
         match codec::decode::<StiffnessSample>(&sample.payload().to_bytes(), encoding) {
-            Ok(s) => println!(
+            Ok(s) => crate::outln!(
                 "seq {:>5}  t {:>8.3}  k {:?}  k_desired {:?}",
-                s.seq, s.t, s.k_actual, s.k_desired
-            ),
+                s.seq,
+                s.t,
+                s.k_actual,
+                s.k_desired
+            )?,
             Err(e) => eprintln!("undecodable sample on {key}: {e}"),
         }
         seen += 1;

@@ -494,8 +494,9 @@ pub fn run(scenario_path: &Path, options: &SweepOptions) -> Result<SweepOutcome>
     }
     // Check the swept FMU names before any run, and learn their types.
     let variables: BTreeMap<String, String> = fmu::describe(&scenario.fmu.path)?
+        .variables
         .into_iter()
-        .map(|(name, _, kind, _, _)| (name, kind))
+        .map(|v| (v.name.clone(), v.kind_name()))
         .collect();
     for a in axes.iter().filter(|a| a.kind == AxisKind::Plant) {
         let kind = variables

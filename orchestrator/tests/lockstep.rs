@@ -327,7 +327,13 @@ fn info_lists_the_variables() {
         .unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout);
-    assert_eq!(text.lines().count(), 83);
+    // a header, then the table: its title line and one line per variable
+    let table: Vec<&str> = text
+        .lines()
+        .skip_while(|l| !l.trim_start().starts_with("vr "))
+        .skip(1)
+        .collect();
+    assert_eq!(table.len(), 83, "{text}");
     assert!(text.contains("base.omega") && text.contains("output"));
 }
 

@@ -191,6 +191,14 @@ pub fn uint64(v: Value) -> Option<fmi3UInt64> {
     }
 }
 
+/// FMI 3.0 reads and writes enumerations as Int64 (these models have no other Int64 variable).
+pub fn enumeration(v: Value) -> Option<fmi3Int64> {
+    match v {
+        Value::Enumeration(i) => Some(i),
+        _ => None,
+    }
+}
+
 pub fn boolean(v: Value) -> Option<fmi3Boolean> {
     match v {
         Value::Boolean(b) => Some(b),
@@ -477,6 +485,27 @@ macro_rules! export_fmi3 {
                 }
             }
             #[no_mangle]
+            pub unsafe extern "C" fn fmi3GetInt64(
+                c: fmi3Instance,
+                vrs: *const fmi3ValueReference,
+                nvr: usize,
+                values: *mut fmi3Int64,
+                nValues: usize,
+            ) -> fmi3Status {
+                unsafe {
+                    k::get::<M, _>(
+                        c,
+                        "fmi3GetInt64",
+                        vrs,
+                        nvr,
+                        values,
+                        nValues,
+                        Type::Enumeration,
+                        k::enumeration,
+                    )
+                }
+            }
+            #[no_mangle]
             pub unsafe extern "C" fn fmi3GetBoolean(
                 c: fmi3Instance,
                 vrs: *const fmi3ValueReference,
@@ -542,6 +571,26 @@ macro_rules! export_fmi3 {
                 }
             }
             #[no_mangle]
+            pub unsafe extern "C" fn fmi3SetInt64(
+                c: fmi3Instance,
+                vrs: *const fmi3ValueReference,
+                nvr: usize,
+                values: *const fmi3Int64,
+                nValues: usize,
+            ) -> fmi3Status {
+                unsafe {
+                    k::set::<M, _>(
+                        c,
+                        "fmi3SetInt64",
+                        vrs,
+                        nvr,
+                        values,
+                        nValues,
+                        Value::Enumeration,
+                    )
+                }
+            }
+            #[no_mangle]
             pub unsafe extern "C" fn fmi3SetBoolean(
                 c: fmi3Instance,
                 vrs: *const fmi3ValueReference,
@@ -567,7 +616,6 @@ macro_rules! export_fmi3 {
             absent_type!(fmi3GetInt16, fmi3SetInt16, fmi3Int16, "Int16");
             absent_type!(fmi3GetUInt16, fmi3SetUInt16, fmi3UInt16, "UInt16");
             absent_type!(fmi3GetUInt32, fmi3SetUInt32, fmi3UInt32, "UInt32");
-            absent_type!(fmi3GetInt64, fmi3SetInt64, fmi3Int64, "Int64");
             absent_type!(fmi3GetString, fmi3SetString, fmi3String, "String");
 
             #[no_mangle]

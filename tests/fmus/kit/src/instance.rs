@@ -72,6 +72,7 @@ pub fn type_name<M: Model>(ty: Type) -> &'static str {
         (FmiVersion::V3, Type::Int32) => "Int32",
         (_, Type::UInt64) => "UInt64",
         (_, Type::Boolean) => "Boolean",
+        (_, Type::Enumeration) => "Enumeration",
     }
 }
 

@@ -56,6 +56,7 @@ impl Model for BouncingBall {
         token: "{8d2e4c1a-6b3f-4e9d-a7c0-2f5e9b1a4d36}",
         can_get_and_set_state: Some(false),
         internal_step: 1e-3,
+        enumerations: &[],
         default_experiment: (0.0, 3.0, 0.01),
     };
 
@@ -68,6 +69,7 @@ impl Model for BouncingBall {
             ty: Type::Float64,
             start: Some(Value::Float64(9.81)),
             description: "Gravitational acceleration g (m/s2), > 0",
+            declared_type: None,
         },
         Variable {
             name: "restitution",
@@ -77,6 +79,7 @@ impl Model for BouncingBall {
             ty: Type::Float64,
             start: Some(Value::Float64(0.7)),
             description: "Coefficient of restitution e, in [0, 1)",
+            declared_type: None,
         },
         Variable {
             name: "h0",
@@ -86,6 +89,7 @@ impl Model for BouncingBall {
             ty: Type::Float64,
             start: Some(Value::Float64(1.0)),
             description: "Drop height (m), >= 0",
+            declared_type: None,
         },
         Variable {
             name: "min_bounce_speed",
@@ -95,6 +99,7 @@ impl Model for BouncingBall {
             ty: Type::Float64,
             start: Some(Value::Float64(0.1)),
             description: "Rebound speed below which the ball rests (m/s), > 0",
+            declared_type: None,
         },
         Variable {
             name: "height",
@@ -104,6 +109,7 @@ impl Model for BouncingBall {
             ty: Type::Float64,
             start: None,
             description: "Height above the ground (m)",
+            declared_type: None,
         },
         Variable {
             name: "velocity",
@@ -113,6 +119,7 @@ impl Model for BouncingBall {
             ty: Type::Float64,
             start: None,
             description: "Vertical velocity, up positive (m/s)",
+            declared_type: None,
         },
         Variable {
             name: "bounces",
@@ -122,6 +129,7 @@ impl Model for BouncingBall {
             ty: Type::Int32,
             start: None,
             description: "Impacts so far",
+            declared_type: None,
         },
         Variable {
             name: "resting",
@@ -131,6 +139,7 @@ impl Model for BouncingBall {
             ty: Type::Boolean,
             start: None,
             description: "The ball has stopped bouncing",
+            declared_type: None,
         },
     ];
 

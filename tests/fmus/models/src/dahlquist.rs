@@ -2,10 +2,13 @@
 //!
 //! Each internal step multiplies by `exp(lambda dt)`, the exact flow. Besides `x` (Float64) it
 //! outputs the internal steps taken (UInt64), how many times |x| has halved since the start (Int32,
-//! `floor(-lambda t / ln 2)` for lambda < 0), and whether |x| has fallen to `tolerance |x0|`
-//! (Boolean), so that every FMI 3.0 type the orchestrator reads as a number is exercised.
+//! `floor(-lambda t / ln 2)` for lambda < 0), whether |x| has fallen to `tolerance |x0|`
+//! (Boolean), and the regime the sign of lambda gives (Enumeration), so that the FMI 3.0 types
+//! the orchestrator reads as numbers are exercised.
 
-use crate::{Causality::*, FmiVersion, Info, Model, Type, Value, Variability::*, Variable};
+use crate::{
+    Causality::*, EnumerationType, FmiVersion, Info, Model, Type, Value, Variability::*, Variable,
+};
 
 pub const TIME: u32 = 0;
 pub const X: u32 = 1;
@@ -15,6 +18,12 @@ pub const TOLERANCE: u32 = 4;
 pub const STEPS: u32 = 5;
 pub const HALVINGS: u32 = 6;
 pub const SETTLED: u32 = 7;
+pub const REGIME: u32 = 8;
+
+/// The values of the `Regime` enumeration.
+pub const DECAYING: i64 = 1;
+pub const CONSTANT: i64 = 2;
+pub const GROWING: i64 = 3;
 
 #[derive(Clone, Debug)]
 pub struct Dahlquist {
@@ -49,6 +58,14 @@ impl Model for Dahlquist {
         token: "{b4c81f27-5e93-4a6d-8f0b-3d7e2a9c6b15}",
         can_get_and_set_state: Some(true),
         internal_step: 1e-3,
+        enumerations: &[EnumerationType {
+            name: "Regime",
+            items: &[
+                ("decaying", DECAYING),
+                ("constant", CONSTANT),
+                ("growing", GROWING),
+            ],
+        }],
         default_experiment: (0.0, 10.0, 0.1),
     };
 
@@ -61,6 +78,7 @@ impl Model for Dahlquist {
             ty: Type::Float64,
             start: None,
             description: "Simulation time (s)",
+            declared_type: None,
         },
         Variable {
             name: "x",
@@ -70,6 +88,7 @@ impl Model for Dahlquist {
             ty: Type::Float64,
             start: None,
             description: "The state",
+            declared_type: None,
         },
         Variable {
             name: "lambda",
@@ -79,6 +98,7 @@ impl Model for Dahlquist {
             ty: Type::Float64,
             start: Some(Value::Float64(-1.0)),
             description: "Rate lambda (1/s)",
+            declared_type: None,
         },
         Variable {
             name: "x0",
@@ -88,6 +108,7 @@ impl Model for Dahlquist {
             ty: Type::Float64,
             start: Some(Value::Float64(1.0)),
             description: "Initial state",
+            declared_type: None,
         },
         Variable {
             name: "tolerance",
@@ -97,6 +118,7 @@ impl Model for Dahlquist {
             ty: Type::Float64,
             start: Some(Value::Float64(1e-3)),
             description: "Settled when |x| <= tolerance |x0|; in (0, 1)",
+            declared_type: None,
         },
         Variable {
             name: "steps",
@@ -106,6 +128,7 @@ impl Model for Dahlquist {
             ty: Type::UInt64,
             start: None,
             description: "Internal steps taken",
+            declared_type: None,
         },
         Variable {
             name: "halvings",
@@ -115,6 +138,7 @@ impl Model for Dahlquist {
             ty: Type::Int32,
             start: None,
             description: "Times |x| has halved since the start",
+            declared_type: None,
         },
         Variable {
             name: "settled",
@@ -124,6 +148,17 @@ impl Model for Dahlquist {
             ty: Type::Boolean,
             start: None,
             description: "|x| <= tolerance |x0|",
+            declared_type: None,
+        },
+        Variable {
+            name: "regime",
+            vr: REGIME,
+            causality: Output,
+            variability: Discrete,
+            ty: Type::Enumeration,
+            start: None,
+            description: "decaying (lambda < 0), constant (lambda = 0) or growing (lambda > 0)",
+            declared_type: Some("Regime"),
         },
     ];
 
@@ -148,6 +183,11 @@ impl Model for Dahlquist {
             STEPS => Value::UInt64(self.steps),
             HALVINGS => Value::Int32(self.halvings),
             SETTLED => Value::Boolean(self.x.abs() <= self.tolerance * self.x0.abs()),
+            REGIME => Value::Enumeration(match self.lambda {
+                l if l < 0.0 => DECAYING,
+                l if l > 0.0 => GROWING,
+                _ => CONSTANT,
+            }),
             _ => return None,
         })
     }
@@ -246,6 +286,11 @@ mod tests {
         }
         assert_eq!(model.get(HALVINGS), Some(Value::Int32(0)));
         assert_eq!(model.get(SETTLED), Some(Value::Boolean(false)));
+        assert_eq!(model.get(REGIME), Some(Value::Enumeration(GROWING)));
+        assert_eq!(
+            Dahlquist::new().get(REGIME),
+            Some(Value::Enumeration(DECAYING))
+        );
     }
 
     #[test]

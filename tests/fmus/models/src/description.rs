@@ -24,6 +24,7 @@ fn value_text(value: Value) -> String {
         Value::Int32(i) => i.to_string(),
         Value::UInt64(u) => u.to_string(),
         Value::Boolean(b) => b.to_string(),
+        Value::Enumeration(i) => i.to_string(),
     }
 }
 
@@ -46,7 +47,7 @@ fn variability(v: Variability) -> &'static str {
 }
 
 /// The common attributes of a variable element: name, value reference, description, causality,
-/// variability, and `initial="exact"` on parameters.
+/// variability, `declaredType` on enumerations and `initial="exact"` on parameters.
 fn attributes(v: &Variable) -> String {
     let mut a = format!(
         "name=\"{}\" valueReference=\"{}\" description=\"{}\" causality=\"{}\" variability=\"{}\"",
@@ -56,10 +57,33 @@ fn attributes(v: &Variable) -> String {
         causality(v.causality),
         variability(v.variability)
     );
+    if let Some(declared) = v.declared_type {
+        let _ = write!(a, " declaredType=\"{}\"", escape(declared));
+    }
     if v.causality == Causality::Parameter {
         a.push_str(" initial=\"exact\"");
     }
     a
+}
+
+/// `<TypeDefinitions>` with the enumeration types (FMI 3.0).
+fn type_definitions(out: &mut String, info: &Info) {
+    if info.enumerations.is_empty() {
+        return;
+    }
+    let _ = writeln!(out, "  <TypeDefinitions>");
+    for e in info.enumerations {
+        let _ = writeln!(out, "    <EnumerationType name=\"{}\">", escape(e.name));
+        for (item, value) in e.items {
+            let _ = writeln!(
+                out,
+                "      <Item name=\"{}\" value=\"{value}\"/>",
+                escape(item)
+            );
+        }
+        let _ = writeln!(out, "    </EnumerationType>");
+    }
+    let _ = writeln!(out, "  </TypeDefinitions>");
 }
 
 fn header(out: &mut String, info: &Info) {
@@ -112,7 +136,9 @@ fn fmi2(info: &Info, vars: &[Variable]) -> String {
             Type::Float64 => "Real",
             Type::Int32 => "Integer",
             Type::Boolean => "Boolean",
-            Type::UInt64 => unreachable!("FMI 2.0 models have no UInt64 (the table test checks)"),
+            Type::UInt64 | Type::Enumeration => {
+                unreachable!("FMI 2.0 models have no UInt64 or Enumeration (the table test checks)")
+            }
         };
         let start = v
             .start
@@ -163,6 +189,7 @@ fn fmi3(info: &Info, vars: &[Variable]) -> String {
         dt = number(info.internal_step),
         state = state_capability(info, "canGetAndSetFMUState"),
     );
+    type_definitions(&mut out, info);
     header(&mut out, info);
     let _ = writeln!(out, "  <ModelVariables>");
     for v in vars {
@@ -171,6 +198,7 @@ fn fmi3(info: &Info, vars: &[Variable]) -> String {
             Type::Int32 => "Int32",
             Type::UInt64 => "UInt64",
             Type::Boolean => "Boolean",
+            Type::Enumeration => "Enumeration",
         };
         let start = v
             .start

@@ -24,14 +24,16 @@ pub enum FmiVersion {
     V3,
 }
 
-/// The value types the models use. In FMI 2.0 they are Real, Integer and Boolean (UInt64 has no
-/// FMI 2.0 type); in FMI 3.0, Float64, Int32, UInt64 and Boolean.
+/// The value types the models use. In FMI 2.0 they are Real, Integer and Boolean (the FMI 2.0
+/// models use no UInt64 and no Enumeration); in FMI 3.0, Float64, Int32, UInt64, Boolean and
+/// Enumeration (which FMI 3.0 accesses as Int64).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Type {
     Float64,
     Int32,
     UInt64,
     Boolean,
+    Enumeration,
 }
 
 /// A value of one of the [`Type`]s.
@@ -41,6 +43,8 @@ pub enum Value {
     Int32(i32),
     UInt64(u64),
     Boolean(bool),
+    /// an item's value
+    Enumeration(i64),
 }
 
 impl Value {
@@ -50,6 +54,7 @@ impl Value {
             Value::Int32(_) => Type::Int32,
             Value::UInt64(_) => Type::UInt64,
             Value::Boolean(_) => Type::Boolean,
+            Value::Enumeration(_) => Type::Enumeration,
         }
     }
 }
@@ -83,6 +88,15 @@ pub struct Variable {
     pub start: Option<Value>,
     /// with its unit, since the FMI 3.0 XML parser of `fmi` 0.8 refuses `unit` on a variable
     pub description: &'static str,
+    /// an [`Info::enumerations`] name, for Enumeration variables
+    pub declared_type: Option<&'static str>,
+}
+
+/// An enumeration type: its name and items (name, value).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EnumerationType {
+    pub name: &'static str,
+    pub items: &'static [(&'static str, i64)],
 }
 
 /// What an FMU of the model declares about itself.
@@ -102,6 +116,8 @@ pub struct Info {
     pub internal_step: f64,
     /// DefaultExperiment: start, stop, step (s)
     pub default_experiment: (f64, f64, f64),
+    /// the enumeration types the variables declare
+    pub enumerations: &'static [EnumerationType],
 }
 
 /// A model the FMI layer can serve.
@@ -204,8 +220,29 @@ pub(crate) mod table_checks {
             }
             if M::INFO.version == FmiVersion::V2 {
                 assert_ne!(v.ty, Type::UInt64, "{}: FMI 2.0 has no UInt64", v.name);
+                assert_ne!(
+                    v.ty,
+                    Type::Enumeration,
+                    "{}: not in the FMI 2.0 layer",
+                    v.name
+                );
             }
-            if matches!(v.ty, Type::Int32 | Type::UInt64 | Type::Boolean) {
+            if v.ty == Type::Enumeration {
+                let declared = M::INFO
+                    .enumerations
+                    .iter()
+                    .find(|e| Some(e.name) == v.declared_type)
+                    .unwrap_or_else(|| panic!("{}: declare its enumeration type", v.name));
+                if let Some(Value::Enumeration(item)) = fresh.get(v.vr) {
+                    assert!(declared.items.iter().any(|(_, x)| *x == item), "{}", v.name);
+                }
+            } else {
+                assert_eq!(v.declared_type, None, "{}", v.name);
+            }
+            if matches!(
+                v.ty,
+                Type::Int32 | Type::UInt64 | Type::Boolean | Type::Enumeration
+            ) {
                 assert_ne!(v.variability, Variability::Continuous, "{}", v.name);
             }
         }

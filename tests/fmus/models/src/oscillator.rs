@@ -104,6 +104,7 @@ impl Model for Oscillator {
         token: "{3f6b2a9e-1c47-4d8a-9e25-7a0c5b1d8e43}",
         can_get_and_set_state: None,
         internal_step: 1e-3,
+        enumerations: &[],
         default_experiment: (0.0, 10.0, 0.01),
     };
 
@@ -116,6 +117,7 @@ impl Model for Oscillator {
             ty: Type::Float64,
             start: Some(Value::Float64(1.0)),
             description: "Mass m (kg), > 0",
+            declared_type: None,
         },
         Variable {
             name: "damping",
@@ -125,6 +127,7 @@ impl Model for Oscillator {
             ty: Type::Float64,
             start: Some(Value::Float64(0.4)),
             description: "Viscous damping c (N s/m), >= 0",
+            declared_type: None,
         },
         Variable {
             name: "stiffness",
@@ -134,6 +137,7 @@ impl Model for Oscillator {
             ty: Type::Float64,
             start: Some(Value::Float64(4.0)),
             description: "Spring stiffness k (N/m), > 0",
+            declared_type: None,
         },
         Variable {
             name: "x0",
@@ -143,6 +147,7 @@ impl Model for Oscillator {
             ty: Type::Float64,
             start: Some(Value::Float64(1.0)),
             description: "Initial position (m)",
+            declared_type: None,
         },
         Variable {
             name: "v0",
@@ -152,6 +157,7 @@ impl Model for Oscillator {
             ty: Type::Float64,
             start: Some(Value::Float64(0.0)),
             description: "Initial velocity (m/s)",
+            declared_type: None,
         },
         Variable {
             name: "threshold",
@@ -161,6 +167,7 @@ impl Model for Oscillator {
             ty: Type::Float64,
             start: Some(Value::Float64(0.5)),
             description: "Position above which `above` is true (m)",
+            declared_type: None,
         },
         Variable {
             name: "force",
@@ -170,6 +177,7 @@ impl Model for Oscillator {
             ty: Type::Float64,
             start: Some(Value::Float64(0.0)),
             description: "External force F, held over each step (N)",
+            declared_type: None,
         },
         Variable {
             name: "position",
@@ -179,6 +187,7 @@ impl Model for Oscillator {
             ty: Type::Float64,
             start: None,
             description: "Position x (m)",
+            declared_type: None,
         },
         Variable {
             name: "velocity",
@@ -188,6 +197,7 @@ impl Model for Oscillator {
             ty: Type::Float64,
             start: None,
             description: "Velocity x' (m/s)",
+            declared_type: None,
         },
         Variable {
             name: "crossings",
@@ -197,6 +207,7 @@ impl Model for Oscillator {
             ty: Type::Int32,
             start: None,
             description: "Sign changes of x since the start, seen at the internal steps",
+            declared_type: None,
         },
         Variable {
             name: "above",
@@ -206,6 +217,7 @@ impl Model for Oscillator {
             ty: Type::Boolean,
             start: None,
             description: "x > threshold",
+            declared_type: None,
         },
     ];
 
