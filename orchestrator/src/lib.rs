@@ -1,8 +1,9 @@
 //! The co-simulation master (SPEC.md §5): loads any FMI 2.0 or FMI 3.0 Co-Simulation FMU with the
-//! `fmi` crate ([`fmu`]), asks a controller over Zenoh for each communication step's command, and steps both in
-//! lockstep. It writes trajectories, metrics and plots, and runs parameter sweeps concurrently over
-//! a controller pool ([`sweep`]). When the controller fails mid-run, the run aborts (the default) or
-//! resumes from an FMU checkpoint with the controller's run rebuilt by replay ([`lockstep`]).
+//! `fmi` crate ([`fmu`]), asks a controller over Zenoh for each communication step's command, and
+//! steps both in lockstep. It writes trajectories, metrics and plots, and runs parameter sweeps
+//! concurrently over a controller pool ([`sweep`]). When the controller fails mid-run, the run
+//! aborts (the default) or resumes from an FMU checkpoint with the controller's run rebuilt by
+//! replay ([`lockstep`]).
 //!
 //! It contains no physics and no control law: the FMU and the controller are both replaceable.
 

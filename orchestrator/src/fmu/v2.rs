@@ -8,6 +8,7 @@ use anyhow::{anyhow, Result};
 use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation, Common, FmuState, InstanceCS};
 use fmi::fmi2::schema::{self, ScalarVariableElement};
+use fmi::fmi2::Fmi2Error;
 use fmi::traits::{FmiImport, FmiInstance, FmiStatus};
 
 fn causality(c: &schema::Causality) -> Causality {
@@ -219,10 +220,18 @@ impl Instance {
 
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<()> {
         // noSetFMUStatePriorToCurrentPoint is false: a resumed run rolls back to a checkpoint.
-        self.instance
-            .do_step(t, h, false)
-            .map(|_| ())
-            .map_err(|e| anyhow!("fmi2DoStep({t}, {h}) failed: {e}"))
+        match self.instance.do_step(t, h, false) {
+            Ok(_) => Ok(()),
+            // FMI 2.0 §4.2.3: Discard with fmi2Terminated true is the FMU asking to end the run
+            Err(Fmi2Error::Discard) if self.instance.terminated().unwrap_or(false) => {
+                let last = self.instance.last_successful_time().unwrap_or(t);
+                Err(anyhow!(
+                    "the FMU asked to end the simulation at t = {last} (fmi2DoStep({t}, {h}) \
+                     returned Discard with fmi2Terminated true)"
+                ))
+            }
+            Err(e) => Err(anyhow!("fmi2DoStep({t}, {h}) failed: {e}")),
+        }
     }
 
     pub fn save_state(&mut self) -> Result<FmuState> {
