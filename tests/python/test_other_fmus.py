@@ -8,7 +8,9 @@ under fmpy, and the orchestrator against fmpy on them.
   (start + (n+1) h) - (start + n h), a few ulps off h, which these FMUs absorb because they cut every step into
   fixed internal steps;
 - an independent computation agrees with both: scipy's solve_ivp for the oscillator, the closed-form bounce times
-  and flight parabolas for the ball, exp(lambda t) for Dahlquist's equation.
+  and flight parabolas for the ball, exp(lambda t) for Dahlquist's equation;
+- through fmpy's low-level API, illegal calls, NaN, bad parameters, mistyped reads and foreign or freed FMU states are
+  refused, and the instance recovers after a reset.
 
 The scenarios are tests/fmus/scenarios/*.toml; the orchestrator binary comes from target/release (or
 $CARGO_TARGET_DIR/release): `cargo build --release -p orchestrator`.
@@ -164,3 +166,80 @@ def test_dahlquist_decays_as_the_exponential(tmp_path):
     t, x = column(header, rows, "time"), column(header, rows, "x")
     assert np.max(np.abs(x / np.exp(lam * t) - 1.0)) < 1e-11
     assert np.array_equal(column(header, rows, "steps"), np.round(t / 1e-3))
+
+
+# ----------------------------------------------------------------------------------------- refusals
+
+def slave(name, instance):
+    """An instantiated fmpy slave of test FMU `name` (its low-level API), logging into `log`."""
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
+    md = read_model_description(fmu_path(name))
+    kind = FMU2Slave if md.fmiVersion == "2.0" else FMU3Slave
+    fmu = kind(guid=md.guid, unzipDirectory=extract(fmu_path(name)), modelIdentifier=md.coSimulation.modelIdentifier,
+               instanceName=instance)
+    fmu.instantiate()
+    return fmu, {v.name: v.valueReference for v in md.modelVariables}
+
+
+def test_illegal_calls_are_refused_and_a_reset_recovers():
+    from fmpy.fmi1 import FMICallException
+    fmu, vr = slave("damped_oscillator", "a")
+    with pytest.raises(FMICallException):
+        fmu.doStep(0.0, 0.01)  # before initialization
+    with pytest.raises(FMICallException):
+        fmu.setupExperiment(startTime=0.0)  # the instance failed: only a reset helps
+    fmu.reset()
+    fmu.setupExperiment(startTime=0.0)
+    with pytest.raises(FMICallException):
+        fmu.setReal([vr["force"]], [float("nan")])  # NaN is refused
+    fmu.reset()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.setReal([vr["mass"]], [0.0])
+    fmu.enterInitializationMode()
+    with pytest.raises(FMICallException):
+        fmu.exitInitializationMode()  # mass must be > 0
+    fmu.reset()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    with pytest.raises(FMICallException):
+        fmu.getFMUstate()  # no canGetAndSetFMUstate
+    fmu.reset()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    with pytest.raises(FMICallException):
+        fmu.getReal([vr["crossings"]])  # an Integer read as Real
+    fmu.reset()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    fmu.doStep(0.0, 0.01)
+    assert fmu.getInteger([vr["crossings"]]) == [0]
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_an_fmi3_state_is_only_restored_into_its_own_instance():
+    from fmpy.fmi1 import FMICallException
+    a, vr = slave("dahlquist", "a")
+    b, _ = slave("dahlquist", "b")
+    for fmu in (a, b):
+        fmu.enterInitializationMode(startTime=0.0)
+        fmu.exitInitializationMode()
+    a.doStep(0.0, 0.5)
+    state = a.getFMUState()
+    saved = a.getFloat64([vr["x"]])
+    a.doStep(0.5, 0.5)
+    with pytest.raises(FMICallException):
+        b.setFMUState(state)  # not b's
+    a.setFMUState(state)
+    assert a.getFloat64([vr["x"]]) == saved
+    assert a.getUInt64([vr["steps"]]) == [500]
+    a.freeFMUState(state)
+    with pytest.raises(FMICallException):
+        a.setFMUState(state)  # freed
+    for fmu in (a, b):
+        fmu.freeInstance()

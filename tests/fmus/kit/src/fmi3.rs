@@ -50,15 +50,17 @@ pub unsafe fn instantiate_co_simulation<M: Model>(
 /// Model Exchange and Scheduled Execution: there is no instance to log through, so the message
 /// goes to the callback directly.
 pub fn refuse_interface(logMessage: fmi3LogMessageCallback, env: fmi3InstanceEnvironment) {
-    Logger::Fmi3 {
-        callback: logMessage,
-        environment: env,
-    }
-    .log(
-        Severity::Error,
-        "logStatusError",
-        "this FMU supports Co-Simulation only",
-    );
+    let _ = std::panic::catch_unwind(|| {
+        Logger::Fmi3 {
+            callback: logMessage,
+            environment: env,
+        }
+        .log(
+            Severity::Error,
+            "logStatusError",
+            "this FMU supports Co-Simulation only",
+        )
+    });
 }
 
 pub unsafe fn set_debug_logging<M: Model>(
