@@ -6,9 +6,9 @@
 //! initializes one instance and then offers what the lockstep loop needs: the outputs in model
 //! order, read as `f64` (Real, Float32/64, every integer type and Enumeration as numbers, Booleans
 //! as 0/1), the setting of Real and Boolean inputs, `doStep`, FMU state save and restore where the
-//! FMU declares it, and terminate. FMI 2.0 goes through the `fmi` crate ([`v2`]); FMI 3.0 uses
-//! the `fmi` crate's import and its raw binding ([`v3`]), since `fmi` 0.8 has no FMI 3.0 FMU-state
-//! API.
+//! FMU declares it, and terminate. FMI 2.0 goes through the `fmi` crate (`fmu/v2.rs`); FMI 3.0 uses
+//! the `fmi` crate's import and its raw binding (`fmu/v3.rs`), since `fmi` 0.8 has no FMI 3.0
+//! FMU-state API.
 //!
 //! Not supported: Model Exchange (the orchestrator steps Co-Simulation FMUs only), FMI 3.0 event
 //! mode, clocks and array variables (array outputs are not recorded, with a warning), String and
