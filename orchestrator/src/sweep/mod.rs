@@ -20,7 +20,7 @@ pub use axes::{plan, policies, Axis, AxisKind, SweepError, Values, MISMATCH_NAME
 
 use crate::app::Network;
 use crate::case::{open_case, ControllerAt};
-use crate::fmu;
+use crate::fmu::{self, VarType};
 use crate::metrics::{self, Metrics};
 use crate::plots::{sweep_chart, SweepSeries};
 use crate::record::Trajectory;
@@ -185,12 +185,12 @@ fn run_one(
 }
 
 /// The FMU start value of a swept number, typed like the FMU variable.
-fn typed(kind: &str, name: &str, value: f64) -> Result<ParameterValue> {
+fn typed(kind: VarType, name: &str, value: f64) -> Result<ParameterValue> {
     Ok(match kind {
-        "Real" => ParameterValue::Real(value),
-        "Integer" | "Enumeration" if value.fract() == 0.0 => ParameterValue::Integer(value as i64),
-        "Boolean" if value == 0.0 || value == 1.0 => ParameterValue::Boolean(value == 1.0),
-        _ => bail!("{name} is an FMU {kind}: {value} does not fit it"),
+        VarType::Real => ParameterValue::Real(value),
+        VarType::Integer if value.fract() == 0.0 => ParameterValue::Integer(value as i64),
+        VarType::Boolean if value == 0.0 || value == 1.0 => ParameterValue::Boolean(value == 1.0),
+        _ => bail!("{name} is an FMU {kind:?}: {value} does not fit it"),
     })
 }
 
@@ -218,17 +218,28 @@ pub fn run(scenario_path: &Path, options: &SweepOptions) -> Result<SweepOutcome>
         }
     }
     // Check the swept FMU names before any run, and learn their types.
-    let variables: BTreeMap<String, String> = fmu::describe(&scenario.fmu.path)?
-        .into_iter()
-        .map(|(name, _, kind, _, _)| (name, kind))
+    let described = fmu::describe(&scenario.fmu.path)?;
+    let variables: BTreeMap<&str, &fmu::VariableInfo> = described
+        .variables
+        .iter()
+        .map(|v| (v.name.as_str(), v))
         .collect();
+    let mut kinds: BTreeMap<String, VarType> = BTreeMap::new();
     for a in axes.iter().filter(|a| a.kind == AxisKind::Plant) {
-        let kind = variables
-            .get(&a.name)
+        let var = variables
+            .get(a.name.as_str())
             .ok_or_else(|| anyhow!("--param {}: the FMU has no variable of that name", a.name))?;
+        let kind = var.kind.ok_or_else(|| {
+            anyhow!(
+                "--param {}: the FMU's {} cannot be set from a number",
+                a.name,
+                var.fmi_type
+            )
+        })?;
         for v in a.grid() {
             typed(kind, &a.name, v)?;
         }
+        kinds.insert(a.name.clone(), kind);
     }
     let seed = options.seed.unwrap_or(scenario.experiment.seed);
     let points = plan(axes, options.samples, seed);
@@ -278,7 +289,7 @@ pub fn run(scenario_path: &Path, options: &SweepOptions) -> Result<SweepOutcome>
         for k in 0..workers {
             let (jobs, next, results, bar) = (&jobs, &next, &results, &bar);
             let (scenario, session, prefix) = (&scenario, &session, &prefixes[k % prefixes.len()]);
-            let (configured, variables) = (&configured, &variables);
+            let (configured, kinds) = (&configured, &kinds);
             scope.spawn(move || loop {
                 let i = next.fetch_add(1, Ordering::Relaxed);
                 let Some(job) = jobs.get(i) else { break };
@@ -290,7 +301,7 @@ pub fn run(scenario_path: &Path, options: &SweepOptions) -> Result<SweepOutcome>
                     for (axis, value) in axes.iter().zip(&job.values) {
                         match axis.kind {
                             AxisKind::Plant => {
-                                let value = typed(&variables[&axis.name], &axis.name, *value)?;
+                                let value = typed(kinds[&axis.name], &axis.name, *value)?;
                                 case.parameters.insert(axis.name.clone(), value);
                             }
                             AxisKind::Mismatch => {
