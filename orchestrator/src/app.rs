@@ -3,7 +3,7 @@
 use crate::case::{open_case, ControllerAt};
 use crate::link::LinkError;
 use crate::lockstep::{Resume, Supervisor};
-use crate::metrics::{self, Metrics};
+use crate::metrics::{self, CaseMetrics};
 use crate::process::{spawn_controller, ChildGuard};
 use crate::record::Trajectory;
 use crate::scenario::{OnFailure, PolicyKind, Scenario};
@@ -78,7 +78,7 @@ pub struct Network {
 pub struct Case {
     pub name: String,
     pub trajectory: Trajectory,
-    pub metrics: Metrics,
+    pub metrics: CaseMetrics,
     /// the controller failures the run resumed from
     pub resumes: Vec<Resume>,
 }
@@ -141,7 +141,6 @@ pub fn run_case(
         )),
         None => e,
     })?;
-    let joints = case.joints().unwrap_or(scenario.connections.joints);
     let bar = if show_progress {
         indicatif::ProgressBar::new(scenario.steps() as u64)
     } else {
@@ -167,7 +166,7 @@ pub fn run_case(
     match result {
         Ok(finished) => {
             finished.trajectory.write_csv(&csv)?;
-            let metrics = metrics::of_trajectory(&finished.trajectory, joints);
+            let metrics = metrics::of_trajectory(&finished.trajectory, &scenario.connections);
             if !finished.resumes.is_empty() {
                 eprintln!(
                     "{policy}: completed after {} resume(s)",
@@ -197,33 +196,85 @@ pub fn run_case(
 }
 
 /// summary.json: `{"cases": {case: metrics + resumes + resume_log}, "relative": {metric: soft/fixed},
-/// "resumes": total}`; each case's `resumes` counts the controller failures it resumed from, and
-/// `resume_log` lists them.
+/// "relative_to_fixed": {case: {metric: case/fixed}}, "resumes": total}`.
+///
+/// - An unavailable metric is `null`, and the case's `unavailable` says why (see
+///   [`metrics::of_trajectory`]).
+/// - Each case's `resumes` counts the controller failures it resumed from, and `resume_log` lists
+///   them.
+/// - `relative` is SPEC §5's soft-grasp/fixed, present when both cases ran; `relative_to_fixed`
+///   gives every other case against fixed. A ratio with a zero denominator is `null`.
 pub fn write_summary(path: &Path, cases: &[&Case]) -> Result<serde_json::Value> {
     let mut by_name = BTreeMap::new();
     for c in cases {
-        let mut entry = serde_json::to_value(c.metrics)?;
+        // An unavailable metric is NaN, which serde_json writes as null; its reason goes beside it.
+        let mut entry = serde_json::to_value(c.metrics.metrics)?;
+        if !c.metrics.unavailable.is_empty() {
+            entry["unavailable"] = json!(c
+                .metrics
+                .unavailable
+                .iter()
+                .map(|(m, why)| (m.name(), why))
+                .collect::<BTreeMap<_, _>>());
+        }
         entry["resumes"] = json!(c.resumes.len());
         entry["resume_log"] = serde_json::to_value(&c.resumes)?;
         by_name.insert(c.name.clone(), entry);
     }
     let total: usize = cases.iter().map(|c| c.resumes.len()).sum();
     let mut summary = json!({ "cases": by_name, "resumes": total });
-    let fixed = cases.iter().find(|c| c.name == PolicyKind::Fixed.name());
-    let soft = cases
-        .iter()
-        .find(|c| c.name == PolicyKind::SoftGrasp.name());
-    if let (Some(f), Some(s)) = (fixed, soft) {
-        let relative: BTreeMap<&str, f64> = s
+    let ratios = |case: &Case, base: &Case| -> BTreeMap<&'static str, f64> {
+        case.metrics
             .metrics
             .iter()
-            .map(|(metric, soft)| (metric.name(), soft / f.metrics.get(metric)))
+            .map(|(metric, value)| (metric.name(), value / base.metrics.metrics.get(metric)))
+            .collect()
+    };
+    if let Some(fixed) = cases.iter().find(|c| c.name == PolicyKind::Fixed.name()) {
+        if let Some(soft) = cases
+            .iter()
+            .find(|c| c.name == PolicyKind::SoftGrasp.name())
+        {
+            summary["relative"] = json!(ratios(soft, fixed));
+        }
+        let others: BTreeMap<&str, BTreeMap<&str, f64>> = cases
+            .iter()
+            .filter(|c| c.name != fixed.name)
+            .map(|c| (c.name.as_str(), ratios(c, fixed)))
             .collect();
-        summary["relative"] = json!(relative);
+        if !others.is_empty() {
+            summary["relative_to_fixed"] = json!(others);
+        }
     }
     std::fs::write(path, serde_json::to_string_pretty(&summary)? + "\n")
         .with_context(|| format!("writing {}", path.display()))?;
     Ok(summary)
+}
+
+/// The plots of `cases` into `out`, and a line on stderr for each figure left out.
+fn plot(out: &Path, cases: &[Case], scenario: &Scenario) -> Result<()> {
+    let pairs: Vec<(&str, &Trajectory)> = cases
+        .iter()
+        .map(|c| (c.name.as_str(), &c.trajectory))
+        .collect();
+    let figures = crate::plots::write_all(out, &pairs, &scenario.connections)?;
+    for skipped in &figures.skipped {
+        eprintln!("plots: {skipped}");
+    }
+    Ok(())
+}
+
+fn load(scenario_path: &Path, on_failure: Option<OnFailure>) -> Result<Scenario> {
+    let mut scenario = Scenario::load(scenario_path)?;
+    if let Some(on_failure) = on_failure {
+        scenario.controller.on_failure = on_failure;
+    }
+    Ok(scenario)
+}
+
+fn out_dir(out: Option<&Path>, scenario_path: &Path) -> PathBuf {
+    out.map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("results").join(Scenario::name(scenario_path)))
 }
 
 /// `orchestrator run`: one case into `out`.
@@ -236,13 +287,8 @@ pub fn run(
     out: Option<&Path>,
     plots: bool,
 ) -> Result<PathBuf> {
-    let mut scenario = Scenario::load(scenario_path)?;
-    if let Some(on_failure) = on_failure {
-        scenario.controller.on_failure = on_failure;
-    }
-    let out = out
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| PathBuf::from("results").join(Scenario::name(scenario_path)));
+    let scenario = load(scenario_path, on_failure)?;
+    let out = out_dir(out, scenario_path);
     let name = match mode {
         ControllerMode::None => "none".to_string(),
         _ => policy.unwrap_or(scenario.controller.policy).to_string(),
@@ -256,20 +302,19 @@ pub fn run(
         std::io::IsTerminal::is_terminal(&std::io::stderr()),
     )?;
     let summary = write_summary(&out.join("summary.json"), &[&case])?;
+    let cases = [case];
     if plots {
-        crate::plots::write_all(
-            &out,
-            &[(case.name.as_str(), &case.trajectory)],
-            scenario.connections.joints,
-        )?;
+        plot(&out, &cases, &scenario)?;
     }
-    println!("{}", serde_json::to_string_pretty(&summary)?);
+    crate::outln!("{}", serde_json::to_string_pretty(&summary)?)?;
     Ok(out)
 }
 
-/// `orchestrator compare`: fixed against soft-grasp, side by side.
+/// `orchestrator compare`: every policy of `policies` (default: fixed and soft-grasp) on the same
+/// scenario, each case in `out/<policy>/`, side by side in one summary and overlaid in the plots.
 pub fn compare(
     scenario_path: &Path,
+    policies: &[PolicyKind],
     mode: ControllerMode,
     on_failure: Option<OnFailure>,
     net: &Network,
@@ -279,15 +324,13 @@ pub fn compare(
     if mode == ControllerMode::None {
         bail!("compare needs a controller: use --controller spawn or external");
     }
-    let mut scenario = Scenario::load(scenario_path)?;
-    if let Some(on_failure) = on_failure {
-        scenario.controller.on_failure = on_failure;
+    if policies.is_empty() {
+        bail!("compare needs at least one policy");
     }
-    let out = out
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| PathBuf::from("results").join(Scenario::name(scenario_path)));
+    let scenario = load(scenario_path, on_failure)?;
+    let out = out_dir(out, scenario_path);
     let mut cases = vec![];
-    for policy in [PolicyKind::Fixed, PolicyKind::SoftGrasp] {
+    for policy in policies {
         let case = run_case(
             &scenario,
             policy.name(),
@@ -302,12 +345,8 @@ pub fn compare(
     let refs: Vec<&Case> = cases.iter().collect();
     let summary = write_summary(&out.join("summary.json"), &refs)?;
     if plots {
-        let pairs: Vec<(&str, &Trajectory)> = cases
-            .iter()
-            .map(|c| (c.name.as_str(), &c.trajectory))
-            .collect();
-        crate::plots::write_all(&out, &pairs, scenario.connections.joints)?;
+        plot(&out, &cases, &scenario)?;
     }
-    println!("{}", serde_json::to_string_pretty(&summary)?);
+    crate::outln!("{}", serde_json::to_string_pretty(&summary)?)?;
     Ok(out)
 }

@@ -5,9 +5,9 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use orchestrator::app::{self, ControllerMode, Network};
 use orchestrator::{outln, stdout};
 use std::path::PathBuf;
+use std::process::ExitCode;
 use vsj_protocol::PolicyKind;
 use vsj_zenoh::ZenohArgs;
-use std::process::ExitCode;
 
 #[derive(Parser)]
 #[command(
@@ -65,10 +65,14 @@ enum Command {
         #[arg(long)]
         policy: Option<PolicyKind>,
     },
-    /// Run fixed stiffness against soft-grasp and write them side by side
+    /// Run several policies on one scenario (default: fixed stiffness against soft-grasp) and write
+    /// them side by side
     Compare {
         #[command(flatten)]
         args: RunArgs,
+        /// the policies, comma-separated, in the order they run
+        #[arg(long, value_delimiter = ',', default_value = "fixed,soft-grasp")]
+        policies: Vec<PolicyKind>,
     },
     /// Measure the performance figures and write docs/performance.md
     Bench {
@@ -173,9 +177,10 @@ fn run() -> Result<()> {
             )?;
             eprintln!("results in {}", out.display());
         }
-        Command::Compare { args } => {
+        Command::Compare { args, policies } => {
             let out = app::compare(
                 &args.scenario,
+                &policies,
                 mode(args.controller),
                 args.on_failure,
                 &network(args.net),

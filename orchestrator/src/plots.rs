@@ -3,6 +3,7 @@
 
 use crate::metrics::{Metric, Metrics};
 use crate::record::Trajectory;
+use crate::scenario::Connections;
 use anyhow::{anyhow, Context, Result};
 use plotters::prelude::*;
 use std::collections::BTreeMap;
@@ -128,94 +129,178 @@ fn figure(path: &Path, cases: &[(&str, &Trajectory)], panels: &[Panel]) -> Resul
     Ok(())
 }
 
-fn panel(title: &str, y_label: &'static str, columns: &[(&str, String)]) -> Panel<'static> {
-    Panel {
-        title: title.into(),
-        y_label,
-        series: columns
-            .iter()
-            .map(|(l, c)| (l.to_string(), c.clone()))
-            .collect(),
-    }
+/// How many FMU outputs `outputs.png` draws, a panel each, when no standard figure can be drawn.
+pub const MAX_OUTPUT_PANELS: usize = 12;
+
+/// What [`write_all`] drew.
+#[derive(Debug, Default)]
+pub struct Figures {
+    /// the PNG files written
+    pub written: Vec<PathBuf>,
+    /// each figure not drawn, with why
+    pub skipped: Vec<String>,
 }
 
-/// Writes base.png, joints.png, stiffness.png and adjust_motor.png into `dir`.
-pub fn write_all(dir: &Path, cases: &[(&str, &Trajectory)], joints: usize) -> Result<Vec<PathBuf>> {
+/// The trajectory column of state field `field` for 0-based joint `i`, if it is connected and the
+/// FMU has it.
+fn state_column(
+    cases: &[(&str, &Trajectory)],
+    connections: &Connections,
+    field: &str,
+    i: usize,
+) -> Option<String> {
+    let pattern = connections.state.get(field)?;
+    let name = Connections::variable(pattern, i)?;
+    cases
+        .iter()
+        .any(|(_, t)| t.outputs.contains(&name))
+        .then_some(name)
+}
+
+/// Writes base.png, joints.png, stiffness.png and adjust_motor.png into `dir` (the paper's figs.
+/// 6-9, every case overlaid), from the FMU outputs the scenario's `[connections]` connects to each
+/// state field; a panel whose signals are not connected is left out, and a figure with none is
+/// skipped, with the reason in [`Figures::skipped`]. When none of the four can be drawn (another
+/// FMU without connections), `outputs.png` draws the FMU's outputs instead, a panel each, up to
+/// [`MAX_OUTPUT_PANELS`].
+pub fn write_all(
+    dir: &Path,
+    cases: &[(&str, &Trajectory)],
+    connections: &Connections,
+) -> Result<Figures> {
     ensure_font()?;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let mut written = vec![];
-    let mut out = |name: &str, panels: Vec<Panel>| -> Result<()> {
+    let joints = connections.joints;
+    let mut figures = Figures::default();
+    let has_command = |column: &str| cases.iter().any(|(_, t)| t.column(column).is_some());
+    let mut out = |name: &str, needs: &str, panels: Vec<Panel>| -> Result<()> {
+        let panels: Vec<Panel> = panels
+            .into_iter()
+            .filter(|p| !p.series.is_empty())
+            .collect();
+        if panels.is_empty() {
+            figures.skipped.push(format!(
+                "{name}: no FMU output is connected to {needs} ([connections.state])"
+            ));
+            return Ok(());
+        }
         let path = dir.join(name);
         figure(&path, cases, &panels).with_context(|| format!("plotting {}", path.display()))?;
-        written.push(path);
+        figures.written.push(path);
         Ok(())
+    };
+    let col = |field: &str, i: usize| state_column(cases, connections, field, i);
+    let series = |pairs: Vec<(&str, Option<String>)>| -> Vec<(String, String)> {
+        pairs
+            .into_iter()
+            .filter_map(|(label, c)| Some((label.to_string(), c?)))
+            .collect()
+    };
+    let cmd = |field: &str, i: usize| {
+        let column = format!("cmd.{field}[{}]", i + 1);
+        has_command(&column).then_some(column)
     };
     out(
         "base.png",
+        "base_theta or base_omega",
         vec![
-            panel(
-                "Base angle (fig. 6a)",
-                "theta0 [rad]",
-                &[("", "base.theta".into())],
-            ),
-            panel(
-                "Base angular velocity (fig. 7a)",
-                "omega0 [rad/s]",
-                &[("", "base.omega".into())],
-            ),
+            Panel {
+                title: "Base angle (fig. 6a)".into(),
+                y_label: "theta0 [rad]",
+                series: series(vec![("", col("base_theta", 0))]),
+            },
+            Panel {
+                title: "Base angular velocity (fig. 7a)".into(),
+                y_label: "omega0 [rad/s]",
+                series: series(vec![("", col("base_omega", 0))]),
+            },
         ],
     )?;
     let mut jp = vec![];
-    for i in 1..=joints {
-        jp.push(panel(
-            &format!("Joint {i} angle (fig. 6)"),
-            "q [rad]",
-            &[("", format!("q[{i}]"))],
-        ));
+    for i in 0..joints {
+        jp.push(Panel {
+            title: format!("Joint {} angle (fig. 6)", i + 1),
+            y_label: "q [rad]",
+            series: series(vec![("", col("q", i))]),
+        });
     }
-    for i in 1..=joints {
-        jp.push(panel(
-            &format!("Joint {i} angular velocity (fig. 7)"),
-            "qd [rad/s]",
-            &[("", format!("qd[{i}]"))],
-        ));
+    for i in 0..joints {
+        jp.push(Panel {
+            title: format!("Joint {} angular velocity (fig. 7)", i + 1),
+            y_label: "qd [rad/s]",
+            series: series(vec![("", col("qd", i))]),
+        });
     }
-    out("joints.png", jp)?;
+    out("joints.png", "q or qd", jp)?;
     out(
         "stiffness.png",
-        (1..=joints)
-            .map(|i| {
-                panel(
-                    &format!("Joint {i} stiffness (fig. 8)"),
-                    "k [N m/rad]",
-                    &[
-                        ("k", format!("k[{i}]")),
-                        ("desired", format!("cmd.k_desired[{i}]")),
-                    ],
-                )
+        "k",
+        (0..joints)
+            .map(|i| Panel {
+                title: format!("Joint {} stiffness (fig. 8)", i + 1),
+                y_label: "k [N m/rad]",
+                series: match col("k", i) {
+                    Some(k) => series(vec![("k", Some(k)), ("desired", cmd("k_desired", i))]),
+                    None => vec![],
+                },
             })
             .collect(),
     )?;
     let mut mp = vec![];
-    for i in 1..=joints {
-        mp.push(panel(
-            &format!("Adjustment motor {i} tracking (fig. 9a)"),
-            "theta_r [rad]",
-            &[
-                ("theta_r", format!("theta_r[{i}]")),
-                ("desired", format!("cmd.theta_r_desired[{i}]")),
-            ],
-        ));
+    for i in 0..joints {
+        mp.push(Panel {
+            title: format!("Adjustment motor {} tracking (fig. 9a)", i + 1),
+            y_label: "theta_r [rad]",
+            series: match col("theta_r", i) {
+                Some(theta) => series(vec![
+                    ("theta_r", Some(theta)),
+                    ("desired", cmd("theta_r_desired", i)),
+                ]),
+                None => vec![],
+            },
+        });
     }
-    for i in 1..=joints {
-        mp.push(panel(
-            &format!("Adjustment motor {i} torque (fig. 9c)"),
-            "tau_r [N m]",
-            &[("", format!("cmd.tau_r[{i}]"))],
-        ));
+    for i in 0..joints {
+        mp.push(Panel {
+            title: format!("Adjustment motor {} torque (fig. 9c)", i + 1),
+            y_label: "tau_r [N m]",
+            series: match col("theta_r", i) {
+                Some(_) => series(vec![("", cmd("tau_r", i))]),
+                None => vec![],
+            },
+        });
     }
-    out("adjust_motor.png", mp)?;
-    Ok(written)
+    out("adjust_motor.png", "theta_r", mp)?;
+    if figures.written.is_empty() {
+        let outputs: Vec<String> = cases
+            .first()
+            .map(|(_, t)| t.outputs.clone())
+            .unwrap_or_default();
+        let shown = outputs.len().min(MAX_OUTPUT_PANELS);
+        let panels: Vec<Panel> = outputs[..shown]
+            .iter()
+            .map(|name| Panel {
+                title: name.clone(),
+                y_label: "",
+                series: vec![(String::new(), name.clone())],
+            })
+            .collect();
+        if outputs.len() > shown {
+            figures.skipped.push(format!(
+                "outputs.png: {} of the FMU's {} outputs drawn (the limit is {MAX_OUTPUT_PANELS}): {}",
+                shown,
+                outputs.len(),
+                outputs[shown..].join(", ")
+            ));
+        }
+        if !panels.is_empty() {
+            let path = dir.join("outputs.png");
+            figure(&path, cases, &panels)
+                .with_context(|| format!("plotting {}", path.display()))?;
+            figures.written.push(path);
+        }
+    }
+    Ok(figures)
 }
 
 /// One series of a sweep chart: a label (the policy) and, per successful run, the swept value and

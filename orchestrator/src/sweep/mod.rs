@@ -178,10 +178,7 @@ fn run_one(
     settings: &str,
 ) -> Result<Metrics> {
     let trajectory = run_trajectory(scenario, session, run_id, Some(settings))?;
-    Ok(metrics::of_trajectory(
-        &trajectory,
-        scenario.connections.joints,
-    ))
+    Ok(metrics::of_trajectory(&trajectory, &scenario.connections).metrics)
 }
 
 /// The FMU start value of a swept number, typed like the FMU variable.
