@@ -160,6 +160,41 @@ impl Finite for OptimizerSample {
     }
 }
 
+impl Finite for CaseAnnouncement {
+    fn first_non_finite(&self) -> Option<String> {
+        let geometry = self.geometry.iter().flat_map(|g| {
+            std::iter::once(("geometry.base_l0".to_string(), g.base_l0))
+                .chain(indexed("geometry.link_a", &g.link_a))
+                .chain(indexed("geometry.link_b", &g.link_b))
+                .collect::<Vec<_>>()
+        });
+        let impact = self.impact.iter().flat_map(|i| {
+            [
+                ("impact.t0".to_string(), i.t0),
+                ("impact.duration".to_string(), i.duration),
+                ("impact.fx".to_string(), i.fx),
+                ("impact.fy".to_string(), i.fy),
+            ]
+        });
+        first_bad(
+            [
+                ("start".to_string(), self.start),
+                ("stop".to_string(), self.stop),
+                ("step".to_string(), self.step),
+            ]
+            .into_iter()
+            .chain(self.final_t.map(|t| ("final_t".to_string(), t)))
+            .chain(geometry)
+            .chain(impact),
+        )
+        .or_else(|| {
+            self.final_state
+                .as_ref()
+                .and_then(|s| s.first_non_finite())
+        })
+    }
+}
+
 impl Finite for ErrorReply {
     fn first_non_finite(&self) -> Option<String> {
         None
@@ -268,6 +303,74 @@ pub fn validate_request(request: &StepRequest, joints: Option<usize>) -> Result<
             ErrorCode::Decode,
             format!("dt must be > 0, got {}", request.dt),
         ));
+    }
+    Ok(())
+}
+
+/// The joint count a published message must match: `joints`, or the length of `first` (which
+/// must not be 0).
+fn joint_count(joints: Option<usize>, first: usize) -> Result<usize, WireError> {
+    let n = joints.unwrap_or(first);
+    if n == 0 {
+        return Err(WireError::new(ErrorCode::Length, "the message has no joints"));
+    }
+    Ok(n)
+}
+
+/// The checks a viewer of `vsj/{run}/telemetry` makes after [`decode`]: version 1, and one entry
+/// per joint (`joints`, or `state.q`'s length) in every state and command vector.
+pub fn validate_telemetry(telemetry: &Telemetry, joints: Option<usize>) -> Result<(), WireError> {
+    check_version(telemetry.version)?;
+    check_version(telemetry.command.version)?;
+    let n = joint_count(joints, telemetry.state.q.len())?;
+    for (name, v) in telemetry.state.vectors() {
+        check_len(&format!("state.{name}"), v.len(), n)?;
+    }
+    let c = &telemetry.command;
+    for (name, len) in [
+        ("command.tau_d", c.tau_d.len()),
+        ("command.brake", c.brake.len()),
+        ("command.tau_r", c.tau_r.len()),
+        ("command.k_cmd", c.k_cmd.len()),
+        ("command.k_desired", c.k_desired.len()),
+        ("command.theta_r_desired", c.theta_r_desired.len()),
+    ] {
+        check_len(name, len, n)?;
+    }
+    Ok(())
+}
+
+/// The checks a viewer of `vsj/{run}/stiffness` makes after [`decode`]: version 1, and one entry
+/// per joint (`joints`, or `k_actual`'s length) in both vectors.
+pub fn validate_stiffness(sample: &StiffnessSample, joints: Option<usize>) -> Result<(), WireError> {
+    check_version(sample.version)?;
+    let n = joint_count(joints, sample.k_actual.len())?;
+    check_len("k_actual", sample.k_actual.len(), n)?;
+    check_len("k_desired", sample.k_desired.len(), n)
+}
+
+/// The checks of a [`CaseAnnouncement`] after [`decode`]: version 1, joints > 0, a time grid with
+/// `step > 0` and `stop >= start`, and one entry per joint in the geometry and the final state.
+pub fn validate_case(case: &CaseAnnouncement) -> Result<(), WireError> {
+    check_version(case.version)?;
+    let n = joint_count(Some(case.joints as usize), 0)?;
+    if !(case.step > 0.0) || case.stop < case.start {
+        return Err(WireError::new(
+            ErrorCode::Decode,
+            format!(
+                "the time grid start {} stop {} step {} is not one",
+                case.start, case.stop, case.step
+            ),
+        ));
+    }
+    if let Some(g) = &case.geometry {
+        check_len("geometry.link_a", g.link_a.len(), n)?;
+        check_len("geometry.link_b", g.link_b.len(), n)?;
+    }
+    if let Some(state) = &case.final_state {
+        for (name, v) in state.vectors() {
+            check_len(&format!("final_state.{name}"), v.len(), n)?;
+        }
     }
     Ok(())
 }

@@ -46,6 +46,21 @@ pub fn orchestrator_alive(run: &str) -> String {
     format!("vsj/{run}/orchestrator/alive")
 }
 
+/// The orchestrator's announcement of each case's start and end (additive to SPEC §3):
+/// a [`crate::CaseAnnouncement`].
+pub fn case(run: &str) -> String {
+    format!("vsj/{run}/orchestrator/case")
+}
+
+/// Every run's case announcements, for a viewer of all runs.
+pub const CASE_ALL_RUNS: &str = "vsj/*/orchestrator/case";
+/// Every run's stiffness samples.
+pub const STIFFNESS_ALL_RUNS: &str = "vsj/*/stiffness";
+/// Every run's telemetry.
+pub const TELEMETRY_ALL_RUNS: &str = "vsj/*/telemetry";
+/// Every run's optimiser samples.
+pub const OPTIMIZER_ALL_RUNS: &str = "vsj/*/optimizer";
+
 pub fn stiffness(run: &str) -> String {
     format!("vsj/{run}/stiffness")
 }
@@ -77,6 +92,7 @@ mod tests {
         assert_eq!(stiffness("default"), "vsj/default/stiffness");
         assert_eq!(telemetry("x"), "vsj/x/telemetry");
         assert_eq!(optimizer("x"), "vsj/x/optimizer");
+        assert_eq!(case("x"), "vsj/x/orchestrator/case");
         assert_eq!(run_of("vsj/abc/controller/step"), Some("abc"));
         assert_eq!(run_of("other/abc/controller/step"), None);
     }

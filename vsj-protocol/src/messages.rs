@@ -113,6 +113,76 @@ pub struct OptimizerSample {
     pub solve_us: u32,
 }
 
+/// Where a case stands in an orchestrator's announcement on `vsj/{run}/orchestrator/case`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CasePhase {
+    /// published before the case's first request (`seq == 0`)
+    Start,
+    /// published after the case reached its stop time
+    Finished,
+    /// published when the case stopped early (the controller failed, the FMU refused)
+    Failed,
+}
+
+/// The lengths a drawing of the manipulator needs, from the FMU's parameters (SPEC §1), m.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Geometry {
+    /// joint 1's offset along the base x axis (`base.l0`)
+    pub base_l0: f64,
+    /// joint -> COM of each link (`link[i].a`)
+    pub link_a: Vec<f64>,
+    /// COM -> next joint (or tip) of each link (`link[i].b`)
+    pub link_b: Vec<f64>,
+}
+
+/// The scheduled impact (SPEC §1), from the FMU's parameters.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Impact {
+    /// s
+    pub t0: f64,
+    /// s
+    pub duration: f64,
+    /// N, inertial frame
+    pub fx: f64,
+    /// N, inertial frame
+    pub fy: f64,
+}
+
+/// Published by the orchestrator on `vsj/{run}/orchestrator/case` (additive to SPEC §3, see
+/// docs/wire-format.md): a case's start, before its first request, and its end. Under one run id a
+/// `compare` runs its cases one after another with `seq` restarting at 0; this is what tells them
+/// apart, and what gives a viewer the geometry and the final state that the step messages lack.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CaseAnnouncement {
+    pub version: u32,
+    pub run: String,
+    /// the case's name: the policy (`fixed`, `soft-grasp`), or `none`
+    pub case: String,
+    pub phase: CasePhase,
+    /// joints of the plant (the length of every per-joint vector)
+    pub joints: u32,
+    /// s
+    pub start: f64,
+    /// s
+    pub stop: f64,
+    /// communication step, s
+    pub step: f64,
+    /// requests the case sends when it completes (seq 0 .. steps - 1)
+    pub steps: u64,
+    /// None when the FMU lacks the parameters
+    pub geometry: Option<Geometry>,
+    /// None when the FMU lacks the parameters
+    pub impact: Option<Impact>,
+    /// `Finished`: the plant at `stop`, the trajectory's last row, which no request carries;
+    /// `Failed`: the last state read, if any
+    pub final_state: Option<PlantState>,
+    /// s, the time of `final_state`
+    pub final_t: Option<f64>,
+    /// `Failed`: why
+    pub error: Option<String>,
+}
+
 /// Sent with `reply_err` for a request the controller cannot answer.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ErrorReply {

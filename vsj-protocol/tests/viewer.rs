@@ -1,0 +1,163 @@
+//! The messages a viewer reads (telemetry, stiffness, the orchestrator's case announcements): round
+//! trips, and the refusals of the viewer-side checks.
+
+use vsj_protocol::codec::{
+    decode, encode, validate_case, validate_stiffness, validate_telemetry, Encoding,
+};
+use vsj_protocol::*;
+
+fn telemetry(n: usize) -> Telemetry {
+    let mut state = PlantState::zeros(n);
+    state.k = vec![3000.0; n];
+    Telemetry {
+        version: VERSION,
+        run: "r".into(),
+        seq: 4,
+        t: 0.04,
+        state,
+        command: StepReply {
+            version: VERSION,
+            seq: 4,
+            tau_d: vec![0.0; n],
+            brake: vec![false; n],
+            tau_r: vec![0.0; n],
+            k_cmd: vec![3000.0; n],
+            k_desired: vec![3000.0; n],
+            theta_r_desired: vec![0.0; n],
+            stats: None,
+        },
+        refusals: 0,
+    }
+}
+
+fn announcement(phase: CasePhase) -> CaseAnnouncement {
+    CaseAnnouncement {
+        version: VERSION,
+        run: "r".into(),
+        case: "soft-grasp".into(),
+        phase,
+        joints: 2,
+        start: 0.0,
+        stop: 5.0,
+        step: 0.01,
+        steps: 500,
+        geometry: Some(Geometry {
+            base_l0: 0.5,
+            link_a: vec![0.5, 0.5],
+            link_b: vec![0.5, 0.5],
+        }),
+        impact: Some(Impact {
+            t0: 2.0,
+            duration: 0.1,
+            fx: 30.0,
+            fy: 40.0,
+        }),
+        final_state: (phase == CasePhase::Finished).then(|| PlantState::zeros(2)),
+        final_t: (phase == CasePhase::Finished).then_some(5.0),
+        error: None,
+    }
+}
+
+#[test]
+fn announcements_round_trip_in_both_encodings() {
+    for phase in [CasePhase::Start, CasePhase::Finished, CasePhase::Failed] {
+        for encoding in [Encoding::Bincode, Encoding::Json] {
+            let a = announcement(phase);
+            let bytes = encode(&a, encoding).unwrap();
+            let back: CaseAnnouncement = decode(&bytes, encoding).unwrap();
+            assert_eq!(back, a);
+            validate_case(&back).unwrap();
+        }
+    }
+    let json = String::from_utf8(encode(&announcement(CasePhase::Start), Encoding::Json).unwrap())
+        .unwrap();
+    assert!(json.contains("\"phase\":\"start\""), "{json}");
+    assert!(json.contains("\"base_l0\":0.5"), "{json}");
+}
+
+#[test]
+fn bad_announcements_are_refused() {
+    let mut a = announcement(CasePhase::Start);
+    a.version = 2;
+    assert_eq!(validate_case(&a).unwrap_err().code, ErrorCode::Version);
+    let mut a = announcement(CasePhase::Start);
+    a.geometry.as_mut().unwrap().link_b.pop();
+    assert_eq!(validate_case(&a).unwrap_err().code, ErrorCode::Length);
+    let mut a = announcement(CasePhase::Start);
+    a.joints = 0;
+    assert_eq!(validate_case(&a).unwrap_err().code, ErrorCode::Length);
+    let mut a = announcement(CasePhase::Start);
+    a.step = 0.0;
+    assert_eq!(validate_case(&a).unwrap_err().code, ErrorCode::Decode);
+    let mut a = announcement(CasePhase::Finished);
+    a.final_state.as_mut().unwrap().qd.push(1.0);
+    assert_eq!(validate_case(&a).unwrap_err().code, ErrorCode::Length);
+    // NaN cannot be encoded, and a NaN in a bincode payload is refused on decoding.
+    let mut a = announcement(CasePhase::Start);
+    a.impact.as_mut().unwrap().fx = f64::NAN;
+    assert_eq!(
+        encode(&a, Encoding::Json).unwrap_err().code,
+        ErrorCode::NonFinite
+    );
+}
+
+#[test]
+fn telemetry_checks_every_vector_and_the_version() {
+    let good = telemetry(2);
+    validate_telemetry(&good, None).unwrap();
+    validate_telemetry(&good, Some(2)).unwrap();
+    assert_eq!(
+        validate_telemetry(&good, Some(3)).unwrap_err().code,
+        ErrorCode::Length
+    );
+    let mut t = telemetry(2);
+    t.state.tau_R.pop();
+    assert_eq!(
+        validate_telemetry(&t, None).unwrap_err().code,
+        ErrorCode::Length
+    );
+    let mut t = telemetry(2);
+    t.command.brake.push(true);
+    let e = validate_telemetry(&t, None).unwrap_err();
+    assert_eq!(e.code, ErrorCode::Length);
+    assert!(e.message.contains("command.brake"), "{e}");
+    let mut t = telemetry(2);
+    t.version = 7;
+    assert_eq!(
+        validate_telemetry(&t, None).unwrap_err().code,
+        ErrorCode::Version
+    );
+    assert_eq!(
+        validate_telemetry(&telemetry(0), None).unwrap_err().code,
+        ErrorCode::Length
+    );
+    // A NaN survives bincode encoding by hand, and decoding refuses it.
+    let mut t = telemetry(2);
+    t.state.q[1] = f64::NAN;
+    assert!(encode(&t, Encoding::Bincode).is_err());
+}
+
+#[test]
+fn stiffness_checks_lengths_and_version() {
+    let s = StiffnessSample {
+        version: VERSION,
+        run: "r".into(),
+        seq: 0,
+        t: 0.0,
+        k_actual: vec![3000.0, 3000.0],
+        k_desired: vec![3000.0, 3000.0],
+    };
+    validate_stiffness(&s, None).unwrap();
+    let mut bad = s.clone();
+    bad.k_desired.pop();
+    assert_eq!(
+        validate_stiffness(&bad, None).unwrap_err().code,
+        ErrorCode::Length
+    );
+    let mut bad = s.clone();
+    bad.version = 0;
+    assert_eq!(
+        validate_stiffness(&bad, None).unwrap_err().code,
+        ErrorCode::Version
+    );
+}
