@@ -4,15 +4,16 @@
 #   ca.pem, ca-key.pem                   the project CA
 #   controller.pem, controller-key.pem   server certificate, CN=controller, SAN 127.0.0.1 and localhost
 #                                        (add more with VSJ_SERVER_SAN="DNS:host.example,IP:10.0.0.5")
-#   orchestrator.pem, monitor.pem (+ -key.pem)   client certificates, CN = the identity
+#   orchestrator.pem, monitor.pem, dashboard.pem (+ -key.pem)   client certificates, CN = the identity
 #   other-ca.pem, other-orchestrator.pem (+ keys)  an unrelated CA and a client certificate it signed
 #                                        (CN=orchestrator), for the test that such a certificate is refused
 #   rogue-server.pem (+ key), only with VSJ_TEST_CERTS=1: a server certificate from the CA whose CN
 #                                        is not "controller", for the test of the clients' own ACL
 #   usrpwd.txt                           the controller's user:password dictionary, random passwords
-#   zenoh-secure-{controller,orchestrator,monitor}.json5
+#   zenoh-secure-{controller,orchestrator,monitor,dashboard}.json5
 #                                        config/zenoh-secure-*.json5 with @CERTS@ replaced by DIR's
-#                                        absolute path and @ORCHESTRATOR_PASSWORD@, @MONITOR_PASSWORD@ by
+#                                        absolute path and @ORCHESTRATOR_PASSWORD@, @MONITOR_PASSWORD@,
+#                                        @DASHBOARD_PASSWORD@ by
 #                                        the passwords of usrpwd.txt
 # Idempotent: existing keys, certificates and passwords are kept; the configs are re-rendered.
 # Needs openssl (Debian: apt-get install openssl).
@@ -60,6 +61,7 @@ ca ca "vsj-cosim CA"
 leaf controller controller ca "$server_ext"
 leaf orchestrator orchestrator ca "$client_ext"
 leaf monitor monitor ca "$client_ext"
+leaf dashboard dashboard ca "$client_ext"
 ca other-ca "unrelated CA"
 leaf other-orchestrator orchestrator other-ca "$client_ext"
 if [ "${VSJ_TEST_CERTS:-0}" = 1 ]; then
@@ -70,7 +72,7 @@ fi
 
 # One random password per connecting identity; the controller (the listener) needs none.
 touch "$dir/usrpwd.txt"
-for user in orchestrator monitor; do
+for user in orchestrator monitor dashboard; do
     if ! grep -q "^$user:" "$dir/usrpwd.txt"; then
         echo "$user:$(openssl rand -hex 16)" >>"$dir/usrpwd.txt"
         echo "gen-certs: password for $user in $dir/usrpwd.txt"
@@ -78,10 +80,11 @@ for user in orchestrator monitor; do
 done
 password() { grep "^$1:" "$dir/usrpwd.txt" | head -n 1 | cut -d: -f2-; }
 
-for identity in controller orchestrator monitor; do
+for identity in controller orchestrator monitor dashboard; do
     sed -e "s|@CERTS@|$dir|g" \
         -e "s|@ORCHESTRATOR_PASSWORD@|$(password orchestrator)|g" \
         -e "s|@MONITOR_PASSWORD@|$(password monitor)|g" \
+        -e "s|@DASHBOARD_PASSWORD@|$(password dashboard)|g" \
         "$root/config/zenoh-secure-$identity.json5" >"$dir/zenoh-secure-$identity.json5"
 done
 # Certificates are public; keys, passwords and the configs that hold passwords stay 600 (umask 077:
@@ -90,4 +93,4 @@ for pem in "$dir"/*.pem; do
     case "$pem" in *-key.pem) ;; *) chmod 644 "$pem" ;; esac
 done
 chmod 600 "$dir"/*-key.pem "$dir/usrpwd.txt" "$dir"/zenoh-secure-*.json5
-echo "gen-certs: configs in $dir/zenoh-secure-{controller,orchestrator,monitor}.json5"
+echo "gen-certs: configs in $dir/zenoh-secure-{controller,orchestrator,monitor,dashboard}.json5"

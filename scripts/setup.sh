@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Installs what the build and the tests need on a fresh Debian machine with Rust:
 # libclang (bindgen, for fmi-sys), a C++ compiler (libFuzzer, for scripts/fuzz.sh), a TrueType
-# font for the plots, openssl (test certificates), and a Python venv with fmpy,
-# fmu-manipulation-toolbox, eclipse-zenoh and pytest.
+# font for the plots, openssl (test certificates), Chromium (the dashboard's browser test), and a
+# Python venv with fmpy, fmu-manipulation-toolbox, eclipse-zenoh, pytest, websocket-client and pillow.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -34,7 +34,14 @@ if ! command -v openssl >/dev/null; then
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq openssl >/dev/null
 fi
 
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import fmpy, fmpy.validation, pytest, scipy, fmu_manipulation_toolbox, zenoh" 2>/dev/null; then
+if ! command -v chromium >/dev/null; then
+    echo "setup: installing chromium (the dashboard's browser test drives it headless)"
+    if [ "$(id -u)" -eq 0 ]; then SUDO=""; else SUDO="sudo"; fi
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq chromium >/dev/null
+fi
+
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import fmpy, fmpy.validation, pytest, scipy, fmu_manipulation_toolbox, zenoh, websocket, PIL" 2>/dev/null; then
     echo "setup: creating the Python venv (.venv)"
     python3 -m venv .venv
     .venv/bin/pip install -q --upgrade pip

@@ -4,7 +4,7 @@ use crate::fmu::Slave;
 use crate::link::{self, Controller, LinkError};
 use crate::lockstep::{self, Recovery, Resume, Supervisor, Wiring};
 use crate::metrics::{self, Metrics};
-use crate::process::{spawn_controller, ChildGuard};
+use crate::process::ChildGuard;
 use crate::record::Trajectory;
 use crate::scenario::{OnFailure, Scenario};
 use anyhow::{anyhow, bail, Context, Result};
@@ -72,6 +72,8 @@ pub struct Network {
     pub listen: Vec<String>,
     pub connect: Vec<String>,
     pub zenoh_config: Option<PathBuf>,
+    /// the Zenoh endpoint of a live dashboard to feed (`--dashboard`; see [`crate::dashboard`])
+    pub dashboard: Option<String>,
 }
 
 /// The result of one case.
@@ -137,13 +139,15 @@ pub fn run_case(
         ControllerMode::None => None,
         ControllerMode::Spawn => {
             let settings = write_settings(dir, scenario)?;
-            let child = spawn_controller(
+            let child = crate::process::spawn_controller_with(
                 policy,
                 settings.as_deref(),
                 Some(&dir.join("controller.log")),
+                &crate::dashboard::controller_args(net),
             )?;
             let mut connect = vec![child.endpoint.clone()];
             connect.extend(net.connect.iter().cloned());
+            connect.extend(crate::dashboard::endpoints(net));
             let session = link::open(link::zenoh_config(
                 &net.listen,
                 &connect,
@@ -172,9 +176,10 @@ pub fn run_case(
             } else {
                 net.listen.clone()
             };
+            let connect = [net.connect.clone(), crate::dashboard::endpoints(net)].concat();
             let session = link::open(link::zenoh_config(
                 &listen,
-                &net.connect,
+                &connect,
                 net.zenoh_config.as_deref(),
             )?)?;
             let controller = Controller::connect(&session, &net.run, encoding, timeout, wait)?;
@@ -194,6 +199,15 @@ pub fn run_case(
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     bar.set_prefix(policy.to_string());
+    let announcer = crate::dashboard::Announcer::start(
+        _session.as_ref(),
+        &net.run,
+        policy,
+        &mut slave,
+        &wiring,
+        scenario,
+        net.dashboard.is_some(),
+    );
     let result = lockstep::run_with(
         scenario,
         &net.run,
@@ -212,6 +226,9 @@ pub fn run_case(
     let csv = dir.join("trajectory.csv");
     match result {
         Ok(finished) => {
+            if let Some(a) = &announcer {
+                a.end(&wiring, &finished.trajectory, None);
+            }
             finished.trajectory.write_csv(&csv)?;
             let metrics = metrics::of_trajectory(&finished.trajectory, wiring.joints());
             if !finished.resumes.is_empty() {
@@ -228,6 +245,9 @@ pub fn run_case(
             })
         }
         Err(aborted) => {
+            if let Some(a) = &announcer {
+                a.end(&wiring, &aborted.trajectory, Some(&aborted.error));
+            }
             aborted.trajectory.write_csv(&csv)?;
             let rows = aborted.trajectory.rows.len();
             let resumed = match aborted.resumes.len() {

@@ -197,6 +197,18 @@ impl Slave {
         self.variables.iter().find(|v| v.name == name)
     }
 
+    /// The current value of the Real variable `name`; None if the FMU has no such Real or refuses.
+    pub fn real_value(&mut self, name: &str) -> Option<f64> {
+        let var = self.variable(name)?;
+        if var.kind != VarType::Real {
+            return None;
+        }
+        let vr = var.vr;
+        let mut value = [0.0];
+        self.instance.get_real(&[vr], &mut value).ok()?;
+        Some(value[0])
+    }
+
     /// Reads every output into `values` (Booleans as 0/1), one call per type.
     pub fn read_outputs(&mut self, values: &mut [f64]) -> Result<()> {
         if !self.real_output_vrs.is_empty() {

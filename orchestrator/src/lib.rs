@@ -8,6 +8,7 @@
 
 pub mod app;
 pub mod bench;
+pub mod dashboard;
 pub mod fmu;
 pub mod link;
 pub mod load;

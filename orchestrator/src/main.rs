@@ -1,8 +1,9 @@
-//! `orchestrator`: run, compare, sweep, info, monitor, bench. Argument parsing only; see the library.
+//! `orchestrator`: run, compare, sweep, info, monitor, dashboard, bench. Argument parsing only; see the library.
 
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use orchestrator::app::{self, ControllerMode, Network};
+use orchestrator::dashboard::Beside;
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -56,6 +57,8 @@ struct RunArgs {
     on_failure: Option<orchestrator::scenario::OnFailure>,
     #[command(flatten)]
     net: Net,
+    #[command(flatten)]
+    dashboard: orchestrator::dashboard::Flags,
 }
 
 #[derive(Subcommand)]
@@ -133,6 +136,14 @@ enum Command {
         #[arg(long)]
         count: Option<u64>,
     },
+    /// Serve the live dashboard in the browser (runs vsj-dashboard with these arguments; see
+    /// `orchestrator dashboard --help`)
+    #[command(disable_help_flag = true)]
+    Dashboard {
+        /// vsj-dashboard's arguments: --http ADDR, --listen/--connect EP, --zenoh-config FILE, ...
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<std::ffi::OsString>,
+    },
 }
 
 fn mode(m: Mode) -> ControllerMode {
@@ -149,6 +160,7 @@ fn network(n: Net) -> Network {
         listen: n.listen,
         connect: n.connect,
         zenoh_config: n.zenoh_config,
+        dashboard: None,
     }
 }
 
@@ -156,27 +168,31 @@ fn main() -> Result<()> {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     match Cli::parse().command {
         Command::Run { args, policy } => {
+            let beside = Beside::start(&args.dashboard, !matches!(args.controller, Mode::None))?;
             let out = app::run(
                 &args.scenario,
                 mode(args.controller),
                 policy.as_deref(),
                 args.on_failure,
-                &network(args.net),
+                &beside.feed(network(args.net)),
                 args.out.as_deref(),
                 !args.no_plots,
-            )?;
-            eprintln!("results in {}", out.display());
+            );
+            beside.hold();
+            eprintln!("results in {}", out?.display());
         }
         Command::Compare { args } => {
+            let beside = Beside::start(&args.dashboard, !matches!(args.controller, Mode::None))?;
             let out = app::compare(
                 &args.scenario,
                 mode(args.controller),
                 args.on_failure,
-                &network(args.net),
+                &beside.feed(network(args.net)),
                 args.out.as_deref(),
                 !args.no_plots,
-            )?;
-            eprintln!("results in {}", out.display());
+            );
+            beside.hold();
+            eprintln!("results in {}", out?.display());
         }
         Command::Bench {
             scenario,
@@ -222,6 +238,7 @@ fn main() -> Result<()> {
                     listen,
                     connect,
                     zenoh_config,
+                    dashboard: None,
                 },
                 out: out.clone(),
                 show_progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
@@ -245,6 +262,7 @@ fn main() -> Result<()> {
             }
         }
         Command::Monitor { net, count } => orchestrator::monitor::run(&network(net), count)?,
+        Command::Dashboard { args } => orchestrator::dashboard::exec(&args)?,
     }
     Ok(())
 }

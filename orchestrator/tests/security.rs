@@ -782,3 +782,183 @@ fn a_missing_certificate_file_is_named_at_start() {
         "the check waited for a connection"
     );
 }
+
+/// vsj-dashboard, built next to the orchestrator binary.
+fn dashboard_binary() -> PathBuf {
+    let path = PathBuf::from(env!("CARGO_BIN_EXE_orchestrator")).with_file_name("vsj-dashboard");
+    assert!(
+        path.exists(),
+        "{} missing: cargo build --release -p vsj-dashboard",
+        path.display()
+    );
+    path
+}
+
+/// GET `path` from the dashboard at `address`; the parsed JSON body, or Null (404 and errors).
+fn dashboard_get(address: &str, path: &str) -> serde_json::Value {
+    use std::io::{Read, Write};
+    let Ok(mut stream) = std::net::TcpStream::connect(address) else {
+        return serde_json::Value::Null;
+    };
+    let _ = write!(
+        stream,
+        "GET {path} HTTP/1.1\r\nHost: {address}\r\nConnection: close\r\n\r\n"
+    );
+    let mut response = String::new();
+    let _ = stream.read_to_string(&mut response);
+    match response.split_once("\r\n\r\n") {
+        Some((head, body)) if head.contains(" 200 ") => {
+            serde_json::from_str(body).unwrap_or_default()
+        }
+        _ => serde_json::Value::Null,
+    }
+}
+
+#[test]
+fn the_dashboard_identity_may_subscribe_and_nothing_else() {
+    use std::io::BufRead;
+    fmu_exists();
+    let secure = Secure::start("dashboard", |t| t);
+    // The dashboard itself, with its own identity's config (certificate CN dashboard, user dashboard).
+    let config = secure.dir.join("dashboard.json5");
+    std::fs::write(&config, secure.client_text("dashboard")).unwrap();
+    let mut child = Command::new(dashboard_binary())
+        .args(["--http", "127.0.0.1:0", "--zenoh-config"])
+        .arg(&config)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let stdout = child.stdout.take().unwrap();
+    let _dashboard = Proc(child);
+    let mut line = String::new();
+    std::io::BufReader::new(stdout).read_line(&mut line).unwrap();
+    let address = line
+        .trim()
+        .strip_prefix("vsj-dashboard: serving http://")
+        .unwrap_or_else(|| panic!("not the ready line: {line:?}"))
+        .trim_end_matches('/')
+        .to_string();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while dashboard_get(&address, "/api/status")["zenoh"]["connected"] != true {
+        assert!(Instant::now() < deadline, "the dashboard did not connect: {}", secure.log());
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+
+    // The accepted twin: a whole secure run reaches the dashboard, the orchestrator's case
+    // announcements included (their one allowed put).
+    let (o, _) = secure_run(&secure);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        let run = dashboard_get(&address, "/api/runs/secure");
+        let case = &run["cases"][0];
+        if case["samples"] == 500 && case["phase"] == "finished" {
+            assert_eq!(case["label"], "fixed");
+            assert_eq!(case["last_seq"], 499);
+            assert!(case["metrics"]["base_rate_p2p"].is_number(), "{case}");
+            break;
+        }
+        assert!(Instant::now() < deadline, "the dashboard did not get the run: {run}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+
+    // Refused: everything but subscribing, with the dashboard's credentials and no client-side ACL.
+    let intruder = open(secure.client("dashboard", &attacker(vec![])));
+    assert_eq!(connected_to(&intruder), 1, "the dashboard identity connects");
+    let observer = open(secure.client("monitor", &[]));
+    let samples = observer
+        .declare_subscriber("vsj/**")
+        .with(zenoh::handlers::RingChannel::new(1000))
+        .wait()
+        .unwrap();
+    let forged_token_key = keys::alive("forged-by-dashboard");
+    let tokens = observer
+        .liveliness()
+        .declare_subscriber(&forged_token_key)
+        .history(true)
+        .with(zenoh::handlers::RingChannel::new(100))
+        .wait()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    // a query: no command (the orchestrator's twin gets one)
+    assert_eq!(ask(&intruder, "forged-by-dashboard"), (vec![], 0), "the dashboard identity may not query");
+    let orchestrator = open(secure.client("orchestrator", &[]));
+    assert_eq!(ask(&orchestrator, "dashboard-twin").0.len(), 1, "the orchestrator may");
+    // puts, a case announcement and a stiffness sample, a queryable and a token
+    let sample = StiffnessSample {
+        version: VERSION,
+        run: "forged-by-dashboard".into(),
+        seq: 0,
+        t: 0.0,
+        k_actual: vec![600.0; 2],
+        k_desired: vec![600.0; 2],
+    };
+    intruder
+        .put(
+            keys::stiffness("forged-by-dashboard"),
+            codec::encode(&sample, Encoding::Bincode).unwrap(),
+        )
+        .encoding(Encoding::Bincode.mime())
+        .wait()
+        .unwrap();
+    intruder
+        .put(keys::case("forged-by-dashboard"), FORGED)
+        .encoding(Encoding::Json.mime())
+        .wait()
+        .unwrap();
+    let hijack = codec::encode(
+        &StepReply {
+            version: VERSION,
+            seq: 4242,
+            tau_d: vec![0.0; 2],
+            brake: vec![false; 2],
+            tau_r: vec![0.0; 2],
+            k_cmd: vec![600.0; 2],
+            k_desired: vec![600.0; 2],
+            theta_r_desired: vec![0.0; 2],
+            stats: None,
+        },
+        Encoding::Bincode,
+    )
+    .unwrap();
+    let _queryable = intruder
+        .declare_queryable(keys::step("dashboard-hijack"))
+        .callback(move |query| {
+            let _ = query
+                .reply(query.key_expr().clone(), hijack.clone())
+                .encoding(Encoding::Bincode.mime())
+                .wait();
+        })
+        .wait()
+        .unwrap();
+    let _token = intruder
+        .liveliness()
+        .declare_token(&forged_token_key)
+        .wait()
+        .unwrap();
+    std::thread::sleep(SILENCE);
+    let mut forged = vec![];
+    while let Ok(Some(s)) = samples.try_recv() {
+        if keys::run_of(s.key_expr().as_str()) == Some("forged-by-dashboard") {
+            forged.push(s.key_expr().to_string());
+        }
+    }
+    assert!(forged.is_empty(), "forged puts arrived: {forged:?}");
+    while let Ok(Some(t)) = tokens.try_recv() {
+        assert_ne!(t.key_expr().as_str(), forged_token_key, "a forged token arrived");
+    }
+    assert!(
+        dashboard_get(&address, "/api/runs/forged-by-dashboard").is_null(),
+        "the dashboard saw the forgeries"
+    );
+    let seqs: Vec<u64> = ask(&orchestrator, "dashboard-hijack")
+        .0
+        .iter()
+        .map(|c| c.seq)
+        .collect();
+    assert_eq!(seqs, [0], "the controller's command alone: the dashboard identity's queryable serves no one");
+    secure.stop();
+}

@@ -166,6 +166,8 @@ impl Finite for CaseAnnouncement {
             std::iter::once(("geometry.base_l0".to_string(), g.base_l0))
                 .chain(indexed("geometry.link_a", &g.link_a))
                 .chain(indexed("geometry.link_b", &g.link_b))
+                .chain(g.k_min.map(|k| ("geometry.k_min".to_string(), k)))
+                .chain(g.k_max.map(|k| ("geometry.k_max".to_string(), k)))
                 .collect::<Vec<_>>()
         });
         let impact = self.impact.iter().flat_map(|i| {

@@ -134,6 +134,9 @@ pub struct Geometry {
     pub link_a: Vec<f64>,
     /// COM -> next joint (or tip) of each link (`link[i].b`)
     pub link_b: Vec<f64>,
+    /// the stiffness stops (`vsj.k_min`, `vsj.k_max`), N m/rad, when the FMU has them
+    pub k_min: Option<f64>,
+    pub k_max: Option<f64>,
 }
 
 /// The scheduled impact (SPEC §1), from the FMU's parameters.

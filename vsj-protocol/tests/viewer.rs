@@ -45,6 +45,8 @@ fn announcement(phase: CasePhase) -> CaseAnnouncement {
             base_l0: 0.5,
             link_a: vec![0.5, 0.5],
             link_b: vec![0.5, 0.5],
+            k_min: Some(500.0),
+            k_max: Some(3000.0),
         }),
         impact: Some(Impact {
             t0: 2.0,

@@ -1,0 +1,167 @@
+//! The live dashboard (`vsj-dashboard`): an HTTP server that joins the Zenoh network, subscribes
+//! to every run's `telemetry`, `stiffness` and `optimizer` publications and to the orchestrator's
+//! case announcements, and pushes them to browsers over WebSocket. The page (embedded in the
+//! binary, no CDN) draws the manipulator to scale with its joints coloured by stiffness, plots the
+//! base rate, joint rates, stiffness and the optimiser, and gives the SPEC §5 metrics of finished
+//! cases (computed by `vsj-metrics`), fixed and soft-grasp overlaid when a `compare` showed both.
+//!
+//! It only listens: it never publishes, queries or declares anything on Zenoh, and its HTTP side is
+//! read only and bound to loopback unless told otherwise. Slow browsers cannot slow the Zenoh side:
+//! every hand-off is bounded and non-blocking ([`ingest`], [`hub`]). It is a crate of its own so
+//! that the orchestrator does not pull in the web stack; `orchestrator dashboard` runs this binary.
+
+pub mod hub;
+pub mod ingest;
+pub mod store;
+pub mod web;
+
+use anyhow::{anyhow, bail, Context, Result};
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+use zenoh::Wait;
+
+/// The line printed on stdout once the server listens and the Zenoh session is open; the URL
+/// follows it. The orchestrator and the tests wait for it.
+pub const READY: &str = "vsj-dashboard: serving ";
+
+/// The dashboard's settings (its command-line flags).
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// HTTP address to serve on
+    pub http: SocketAddr,
+    /// serve on an address that is not loopback (refused otherwise)
+    pub allow_remote: bool,
+    pub listen: Vec<String>,
+    pub connect: Vec<String>,
+    pub zenoh_config: Option<PathBuf>,
+    pub limits: store::Limits,
+    pub max_clients: usize,
+    /// messages queued per browser before it is dropped as too slow
+    pub client_queue: usize,
+    /// payloads queued between Zenoh and the ingest thread before they are dropped (and counted)
+    pub ingest_queue: usize,
+}
+
+/// The endpoints of the session when none are given: connect to a controller on the default
+/// port, as `orchestrator monitor` does.
+pub const DEFAULT_CONNECT: &str = "tcp/127.0.0.1:7447";
+
+fn endpoints(config: &zenoh::Config, key: &str) -> Vec<String> {
+    config
+        .get_json(key)
+        .ok()
+        .and_then(|j| serde_json::from_str::<serde_json::Value>(&j).ok())
+        .map(|v| match v {
+            serde_json::Value::Array(a) => a,
+            // a config may give endpoints per mode ({router: [...], peer: [...], client: [...]})
+            serde_json::Value::Object(m) => m.into_iter().flat_map(|(_, v)| match v {
+                serde_json::Value::Array(a) => a,
+                _ => vec![],
+            }).collect(),
+            _ => vec![],
+        })
+        .unwrap_or_default()
+        .into_iter()
+        .filter_map(|e| e.as_str().map(str::to_string))
+        .collect()
+}
+
+/// Serves until SIGINT or SIGTERM.
+pub fn serve(options: Options) -> Result<()> {
+    if !options.http.ip().is_loopback() && !options.allow_remote {
+        bail!(
+            "refusing to serve on {}, which is not a loopback address: the dashboard shows every \
+             run's telemetry to whoever reaches it. Pass --allow-remote to do it anyway",
+            options.http
+        );
+    }
+    let connect = if options.listen.is_empty() && options.connect.is_empty() {
+        vec![DEFAULT_CONNECT.to_string()]
+    } else {
+        options.connect.clone()
+    };
+    let config = controller::service::zenoh_config(
+        &options.listen,
+        &connect,
+        options.zenoh_config.as_deref(),
+    )?;
+    let mode = config
+        .get_json("mode")
+        .ok()
+        .and_then(|m| serde_json::from_str::<String>(&m).ok())
+        .unwrap_or_else(|| "peer".into());
+    let (listen, connect) = (
+        endpoints(&config, "listen/endpoints"),
+        endpoints(&config, "connect/endpoints"),
+    );
+    let session = zenoh::open(config)
+        .wait()
+        .map_err(|e| anyhow!("opening the Zenoh session: {e}"))?;
+    let shared = Arc::new(Mutex::new(ingest::Shared {
+        store: store::Store::new(options.limits),
+        hub: hub::Hub::new(options.max_clients, options.client_queue),
+    }));
+    let links = Arc::new(ingest::LinkState::default());
+    let _subscribers = ingest::start(&session, shared.clone(), links.clone(), options.ingest_queue)?;
+    ingest::watch_links(session.clone(), links.clone(), Duration::from_millis(100));
+
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("starting the HTTP runtime")?;
+    runtime.block_on(async move {
+        let listener = tokio::net::TcpListener::bind(options.http)
+            .await
+            .with_context(|| format!("binding {}", options.http))?;
+        let bound = listener.local_addr()?;
+        let port = bound.port();
+        let allowed_hosts = (!options.allow_remote).then(|| {
+            vec![
+                bound.to_string(),
+                format!("localhost:{port}"),
+                format!("127.0.0.1:{port}"),
+                format!("[::1]:{port}"),
+            ]
+        });
+        let app = Arc::new(web::App {
+            shared,
+            links,
+            allowed_hosts,
+            expects_peer: !connect.is_empty(),
+            zenoh: serde_json::json!({ "mode": mode, "listen": listen, "connect": connect }),
+        });
+        tokio::spawn(web::tick(app.clone()));
+        println!("{READY}http://{bound}/");
+        eprintln!(
+            "vsj-dashboard: Zenoh {mode}, listening on {listen:?}, connecting to {connect:?}; \
+             subscribed to {:?}",
+            ingest::KEYS
+        );
+        axum::serve(listener, web::router(app))
+            .with_graceful_shutdown(stopped())
+            .await
+            .context("serving HTTP")
+    })?;
+    // Zenoh's close can wait 10 s on a stuck peer: bound it.
+    let closer = std::thread::spawn(move || {
+        let _ = session.close().wait();
+    });
+    let deadline = std::time::Instant::now() + Duration::from_secs(2);
+    while !closer.is_finished() && std::time::Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    Ok(())
+}
+
+async fn stopped() {
+    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+        .expect("installing the SIGTERM handler");
+    tokio::select! {
+        _ = tokio::signal::ctrl_c() => {}
+        _ = term.recv() => {}
+    }
+    eprintln!("vsj-dashboard: stopping");
+}
