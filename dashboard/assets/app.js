@@ -251,8 +251,12 @@ function renderHeader() {
   }
 }
 
+let runsLayout = null;
 function renderRuns() {
   const ul = $("runs");
+  const layout = JSON.stringify([view.runId, view.runs]);
+  if (layout === runsLayout) return;
+  runsLayout = layout;
   ul.replaceChildren();
   if (!view.runs.length) { ul.append(el("li", { class: "quiet" }, "no run seen yet")); return; }
   for (const r of view.runs) {
@@ -279,37 +283,47 @@ function jointsOf() {
   return 0;
 }
 
+// The readout's layout (cases and fields); rebuilt only when it changes, its cells updated in place.
+let readoutLayout = null;
 function renderReadout() {
   const table = $("readout");
   const n = jointsOf();
-  table.replaceChildren();
-  if (!view.cases.length) { table.append(el("tr", {}, el("td", { class: "quiet" }, "no sample yet"))); return; }
-  const head = el("tr", {}, el("th", { class: "field" }, "field"));
-  view.cases.forEach((c, i) => {
-    const th = el("th", { class: "case" + (c === selectedCase() ? " selected" : ""), "data-case": c.summary.label, title: "draw this case" },
-      c.summary.label);
-    th.onclick = () => { view.caseIndex = i; view.dirty = true; };
-    head.append(th);
-  });
-  table.append(head);
+  const layout = JSON.stringify([view.runId, n, view.cases.map((c) => c.summary.label), view.caseIndex, view.cases.length]);
   const info = [
     ["phase", (c) => c.summary.phase],
     ["samples", (c) => `${c.tel.length}${c.summary.steps ? " / " + c.summary.steps : ""}`],
     ["seq", (c) => (c.tel.last ? String(c.tel.last.seq) : "-")],
     ["time", (c) => (c.tel.last ? fmt(c.tel.last.t) : "-")],
   ];
-  for (const [name, get] of info) {
-    const tr = el("tr", {}, el("td", { class: "field" }, name));
-    for (const c of view.cases) tr.append(el("td", { "data-case": c.summary.label, "data-field": name }, get(c)));
-    table.append(tr);
+  const numbers = fields(n).concat(commandFields(n));
+  if (layout !== readoutLayout) {
+    readoutLayout = layout;
+    table.replaceChildren();
+    if (!view.cases.length) { table.append(el("tr", {}, el("td", { class: "quiet" }, "no sample yet"))); return; }
+    const head = el("tr", {}, el("th", { class: "field" }, "field"));
+    view.cases.forEach((c, i) => {
+      const th = el("th", { class: "case" + (c === selectedCase() ? " selected" : ""), "data-case": c.summary.label, title: "draw this case" },
+        c.summary.label);
+      th.onclick = () => { view.caseIndex = i; view.dirty = true; };
+      head.append(th);
+    });
+    table.append(head);
+    view.readoutCells = [];
+    for (const [name] of info.concat(numbers)) {
+      const tr = el("tr", {}, el("td", { class: "field" }, name));
+      const row = view.cases.map((c) => { const td = el("td", { "data-case": c.summary.label, "data-field": name }, "-"); tr.append(td); return td; });
+      view.readoutCells.push(row);
+      table.append(tr);
+    }
   }
-  for (const [name, get] of fields(n).concat(commandFields(n))) {
-    const tr = el("tr", {}, el("td", { class: "field" }, name));
-    for (const c of view.cases) tr.append(el("td", { "data-case": c.summary.label, "data-field": name }, c.tel.last ? fmt(get(c.tel.last)) : "-"));
-    table.append(tr);
-  }
+  if (!view.cases.length) { $("final").hidden = $("final-title").hidden = true; view.finalLayout = null; return; }
+  info.forEach(([, get], r) => view.cases.forEach((c, i) => setText(view.readoutCells[r][i], get(c))));
+  numbers.forEach(([, get], r) => view.cases.forEach((c, i) => setText(view.readoutCells[info.length + r][i], c.tel.last ? fmt(get(c.tel.last)) : "-")));
   // the final state, which only the orchestrator's announcement carries
   const finals = view.cases.filter((c) => c.summary.final_state);
+  const finalLayout = JSON.stringify([view.runId, n, finals.map((c) => [c.summary.label, c.summary.final_t, c.summary.final_state])]);
+  if (finalLayout === view.finalLayout) return;
+  view.finalLayout = finalLayout;
   $("final").hidden = $("final-title").hidden = !finals.length;
   const ft = $("final");
   ft.replaceChildren();
@@ -328,9 +342,13 @@ function renderReadout() {
   }
 }
 
+let metricsLayout = null;
 function renderMetrics() {
   const table = $("metrics");
   const done = view.cases.filter((c) => c.summary.metrics);
+  const layout = JSON.stringify([view.runId, done.map((c) => [c.summary.label, c.summary.metrics])]);
+  if (layout === metricsLayout) return;
+  metricsLayout = layout;
   table.replaceChildren();
   if (!done.length) { table.append(el("tr", {}, el("td", { class: "quiet" }, "no finished case yet"))); return; }
   const fixed = done.find((c) => c.summary.name === "fixed" && c.summary.metrics.peak_base_rate !== undefined);

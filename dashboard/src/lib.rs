@@ -56,10 +56,13 @@ fn endpoints(config: &zenoh::Config, key: &str) -> Vec<String> {
         .map(|v| match v {
             serde_json::Value::Array(a) => a,
             // a config may give endpoints per mode ({router: [...], peer: [...], client: [...]})
-            serde_json::Value::Object(m) => m.into_iter().flat_map(|(_, v)| match v {
-                serde_json::Value::Array(a) => a,
-                _ => vec![],
-            }).collect(),
+            serde_json::Value::Object(m) => m
+                .into_iter()
+                .flat_map(|(_, v)| match v {
+                    serde_json::Value::Array(a) => a,
+                    _ => vec![],
+                })
+                .collect(),
             _ => vec![],
         })
         .unwrap_or_default()
@@ -104,7 +107,12 @@ pub fn serve(options: Options) -> Result<()> {
         hub: hub::Hub::new(options.max_clients, options.client_queue),
     }));
     let links = Arc::new(ingest::LinkState::default());
-    let _subscribers = ingest::start(&session, shared.clone(), links.clone(), options.ingest_queue)?;
+    let _subscribers = ingest::start(
+        &session,
+        shared.clone(),
+        links.clone(),
+        options.ingest_queue,
+    )?;
     ingest::watch_links(session.clone(), links.clone(), Duration::from_millis(100));
 
     let runtime = tokio::runtime::Builder::new_multi_thread()

@@ -303,7 +303,12 @@ impl Case {
         for row in self.telemetry.values() {
             series.push(row.t, row.state.base_omega, &row.state.qd, &row.state.k);
         }
-        series.push(final_t, final_state.base_omega, &final_state.qd, &final_state.k);
+        series.push(
+            final_t,
+            final_state.base_omega,
+            &final_state.qd,
+            &final_state.k,
+        );
         let (t0, duration) = self
             .description()
             .and_then(|a| a.impact)
@@ -445,18 +450,17 @@ impl Run {
         match a.phase {
             CasePhase::Start => {
                 let attach = self.cases.last().is_some_and(|c| {
-                    !c.announced()
-                        && !c.ended()
-                        && now_us.saturating_sub(c.opened_us) < ATTACH_US
+                    !c.announced() && !c.ended() && now_us.saturating_sub(c.opened_us) < ATTACH_US
                 });
                 if !attach {
                     self.cases.push(Case::new(now_us));
                 }
             }
             CasePhase::Finished | CasePhase::Failed => {
-                let open = self.cases.iter().rposition(|c| {
-                    !c.ended() && c.name().is_none_or(|name| name == a.case)
-                });
+                let open = self
+                    .cases
+                    .iter()
+                    .rposition(|c| !c.ended() && c.name().is_none_or(|name| name == a.case));
                 match open {
                     Some(i) => return i,
                     None => self.cases.push(Case::new(now_us)),
@@ -771,8 +775,7 @@ impl Store {
     /// Whether some case, not ended, had a sample within [`LIVE_US`]: a lost link then interrupts it.
     pub fn any_case_in_progress(&self, now_us: u64) -> bool {
         self.runs.values().any(|r| {
-            r.cases.last().is_some_and(|c| !c.ended())
-                && now_us.saturating_sub(r.last_us) < LIVE_US
+            r.cases.last().is_some_and(|c| !c.ended()) && now_us.saturating_sub(r.last_us) < LIVE_US
         })
     }
 }
@@ -881,7 +884,11 @@ mod tests {
         let mut store = Store::new(Limits::default());
         let mut at = 1;
         for case in ["fixed", "soft-grasp"] {
-            put_case(&mut store, &announcement("r", case, CasePhase::Start, 5), at);
+            put_case(
+                &mut store,
+                &announcement("r", case, CasePhase::Start, 5),
+                at,
+            );
             for seq in 0..5 {
                 at += 10;
                 assert_eq!(put_telemetry(&mut store, "r", seq, at).len(), 1);
@@ -913,11 +920,19 @@ mod tests {
     #[test]
     fn metrics_equal_vsj_metrics_on_the_same_points() {
         let mut store = Store::new(Limits::default());
-        put_case(&mut store, &announcement("m", "fixed", CasePhase::Start, 5), 1);
+        put_case(
+            &mut store,
+            &announcement("m", "fixed", CasePhase::Start, 5),
+            1,
+        );
         for seq in 0..5 {
             put_telemetry(&mut store, "m", seq, 2 + seq);
         }
-        put_case(&mut store, &announcement("m", "fixed", CasePhase::Finished, 5), 9);
+        put_case(
+            &mut store,
+            &announcement("m", "fixed", CasePhase::Finished, 5),
+            9,
+        );
         let mut series = vsj_metrics::Trajectory::new(2);
         for seq in 0..5u64 {
             let t = telemetry("m", seq, 2);
@@ -934,11 +949,19 @@ mod tests {
     #[test]
     fn a_missing_sample_means_no_metrics() {
         let mut store = Store::new(Limits::default());
-        put_case(&mut store, &announcement("g", "fixed", CasePhase::Start, 5), 1);
+        put_case(
+            &mut store,
+            &announcement("g", "fixed", CasePhase::Start, 5),
+            1,
+        );
         for seq in [0, 1, 3, 4] {
             put_telemetry(&mut store, "g", seq, 2 + seq);
         }
-        put_case(&mut store, &announcement("g", "fixed", CasePhase::Finished, 5), 9);
+        put_case(
+            &mut store,
+            &announcement("g", "fixed", CasePhase::Finished, 5),
+            9,
+        );
         assert_eq!(
             cases(&store, "g")[0]["metrics"]["missing"],
             "4 of 5 samples received"
@@ -953,15 +976,25 @@ mod tests {
         }
         let c = cases(&store, "u");
         assert_eq!(c.len(), 2);
-        assert_eq!((c[0]["label"].as_str(), c[0]["last_seq"].as_u64()), (Some("case 1"), Some(2)));
-        assert_eq!((c[1]["label"].as_str(), c[1]["last_seq"].as_u64()), (Some("case 2"), Some(1)));
+        assert_eq!(
+            (c[0]["label"].as_str(), c[0]["last_seq"].as_u64()),
+            (Some("case 1"), Some(2))
+        );
+        assert_eq!(
+            (c[1]["label"].as_str(), c[1]["last_seq"].as_u64()),
+            (Some("case 2"), Some(1))
+        );
         assert_eq!(c[1]["phase"], "unannounced");
     }
 
     #[test]
     fn a_replay_inside_an_announced_case_stays_in_it() {
         let mut store = Store::new(Limits::default());
-        put_case(&mut store, &announcement("p", "soft-grasp", CasePhase::Start, 5), 1);
+        put_case(
+            &mut store,
+            &announcement("p", "soft-grasp", CasePhase::Start, 5),
+            1,
+        );
         for (i, seq) in [0, 1, 2, 3, 0, 1, 2, 3, 4].into_iter().enumerate() {
             put_telemetry(&mut store, "p", seq, 2 + i as u64);
         }
@@ -974,14 +1007,26 @@ mod tests {
     #[test]
     fn a_start_that_arrives_after_its_first_sample_names_that_case() {
         let mut store = Store::new(Limits::default());
-        put_case(&mut store, &announcement("o", "fixed", CasePhase::Start, 3), 1);
+        put_case(
+            &mut store,
+            &announcement("o", "fixed", CasePhase::Start, 3),
+            1,
+        );
         for seq in 0..3 {
             put_telemetry(&mut store, "o", seq, 2 + seq);
         }
-        put_case(&mut store, &announcement("o", "fixed", CasePhase::Finished, 3), 10);
+        put_case(
+            &mut store,
+            &announcement("o", "fixed", CasePhase::Finished, 3),
+            10,
+        );
         // the second case's first sample overtakes its announcement
         put_telemetry(&mut store, "o", 0, 20);
-        put_case(&mut store, &announcement("o", "soft-grasp", CasePhase::Start, 3), 21);
+        put_case(
+            &mut store,
+            &announcement("o", "soft-grasp", CasePhase::Start, 3),
+            21,
+        );
         put_telemetry(&mut store, "o", 1, 22);
         let c = cases(&store, "o");
         assert_eq!(c.len(), 2, "{c:?}");
@@ -999,13 +1044,15 @@ mod tests {
         // wrong lengths
         let mut t = telemetry("b", 1, 2);
         t.state.qd.pop();
-        bad(&mut store, codec::encode(&t, Encoding::Json).unwrap(), Encoding::Json);
+        bad(
+            &mut store,
+            codec::encode(&t, Encoding::Json).unwrap(),
+            Encoding::Json,
+        );
         // NaN, in JSON (which encode refuses, so by hand) and in bincode
-        let json = String::from_utf8(
-            codec::encode(&telemetry("b", 1, 2), Encoding::Json).unwrap(),
-        )
-        .unwrap()
-        .replacen("\"base_x\":0.0", "\"base_x\":null", 1);
+        let json = String::from_utf8(codec::encode(&telemetry("b", 1, 2), Encoding::Json).unwrap())
+            .unwrap()
+            .replacen("\"base_x\":0.0", "\"base_x\":null", 1);
         assert!(json.contains("null"));
         bad(&mut store, json.into_bytes(), Encoding::Json);
         let mut bytes = codec::encode(&telemetry("b", 1, 2), Encoding::Bincode).unwrap();
@@ -1015,7 +1062,11 @@ mod tests {
         // another version
         let mut t = telemetry("b", 1, 2);
         t.version = 2;
-        bad(&mut store, codec::encode(&t, Encoding::Bincode).unwrap(), Encoding::Bincode);
+        bad(
+            &mut store,
+            codec::encode(&t, Encoding::Bincode).unwrap(),
+            Encoding::Bincode,
+        );
         // garbage, another run in the message, another joint count than the case's
         bad(&mut store, b"\x00garbage".to_vec(), Encoding::Bincode);
         bad(
@@ -1041,7 +1092,12 @@ mod tests {
         put_telemetry(&mut store, "b", 1, 3);
         assert_eq!(cases(&store, "b")[0]["samples"], 2);
         // keys that name no run or topic
-        store.apply(&incoming("vsj/@x/telemetry".into(), vec![], Encoding::Json, 4));
+        store.apply(&incoming(
+            "vsj/@x/telemetry".into(),
+            vec![],
+            Encoding::Json,
+            4,
+        ));
         store.apply(&incoming("vsj/r/other".into(), vec![], Encoding::Json, 4));
         assert_eq!(store.counters.bad_keys, 2);
     }
@@ -1075,7 +1131,10 @@ mod tests {
             put_telemetry(&mut store, "l", seq, 1 + seq);
         }
         let c = &cases(&store, "l")[0];
-        assert_eq!((c["samples"].as_u64(), c["first_seq"].as_u64()), (Some(3), Some(2)));
+        assert_eq!(
+            (c["samples"].as_u64(), c["first_seq"].as_u64()),
+            (Some(3), Some(2))
+        );
         assert_eq!(c["dropped"], 2);
     }
 }

@@ -82,9 +82,18 @@ impl App {
 /// The routes.
 pub fn router(app: Arc<App>) -> Router {
     Router::new()
-        .route("/", get(|| async { asset(INDEX_HTML, "text/html; charset=utf-8") }))
-        .route("/app.js", get(|| async { asset(APP_JS, "text/javascript; charset=utf-8") }))
-        .route("/style.css", get(|| async { asset(STYLE_CSS, "text/css; charset=utf-8") }))
+        .route(
+            "/",
+            get(|| async { asset(INDEX_HTML, "text/html; charset=utf-8") }),
+        )
+        .route(
+            "/app.js",
+            get(|| async { asset(APP_JS, "text/javascript; charset=utf-8") }),
+        )
+        .route(
+            "/style.css",
+            get(|| async { asset(STYLE_CSS, "text/css; charset=utf-8") }),
+        )
         .route("/api/status", get(status))
         .route("/api/runs", get(runs))
         .route("/api/runs/{run}", get(run))
@@ -148,7 +157,11 @@ async fn run(State(app): State<Arc<App>>, Path(id): Path<String>) -> Response {
     // Serialised under the lock, which the ingest thread waits for (never the Zenoh side).
     let body = app.lock().store.snapshot(&id, now).map(|s| s.to_string());
     match body {
-        Some(body) => ([(header::CONTENT_TYPE, "application/json")], Body::from(body)).into_response(),
+        Some(body) => (
+            [(header::CONTENT_TYPE, "application/json")],
+            Body::from(body),
+        )
+            .into_response(),
         None => refuse(StatusCode::NOT_FOUND, &format!("unknown run {id:?}")),
     }
 }

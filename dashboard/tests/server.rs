@@ -41,7 +41,9 @@ fn start(extra: &[&str]) -> (Proc, String, String) {
     let stdout = child.stdout.take().unwrap();
     let proc = Proc(child);
     let mut line = String::new();
-    std::io::BufReader::new(stdout).read_line(&mut line).unwrap();
+    std::io::BufReader::new(stdout)
+        .read_line(&mut line)
+        .unwrap();
     let url = line
         .strip_prefix(dashboard::READY)
         .unwrap_or_else(|| panic!("not the ready line: {line:?}"))
@@ -166,9 +168,11 @@ fn announcement(run: &str, case: &str, phase: CasePhase, steps: u64) -> CaseAnno
 }
 
 fn put(session: &zenoh::Session, key: String, payload: Vec<u8>, encoding: Encoding) {
+    // Block rather than drop when the link is busy (a put's default): the tests count every sample.
     session
         .put(key, payload)
         .encoding(encoding.mime())
+        .congestion_control(zenoh::qos::CongestionControl::Block)
         .wait()
         .unwrap();
 }
@@ -180,13 +184,23 @@ fn cases_samples_metrics_and_bad_samples_over_http() {
     let steps = 100;
     for case in ["fixed", "soft-grasp"] {
         let start = announcement("r1", case, CasePhase::Start, steps);
-        put(&session, keys::case("r1"), codec::encode(&start, Encoding::Json).unwrap(), Encoding::Json);
+        put(
+            &session,
+            keys::case("r1"),
+            codec::encode(&start, Encoding::Json).unwrap(),
+            Encoding::Json,
+        );
         for seq in 0..steps {
             let bytes = codec::encode(&telemetry("r1", seq), Encoding::Bincode).unwrap();
             put(&session, keys::telemetry("r1"), bytes, Encoding::Bincode);
         }
         let end = announcement("r1", case, CasePhase::Finished, steps);
-        put(&session, keys::case("r1"), codec::encode(&end, Encoding::Json).unwrap(), Encoding::Json);
+        put(
+            &session,
+            keys::case("r1"),
+            codec::encode(&end, Encoding::Json).unwrap(),
+            Encoding::Json,
+        );
     }
     // bad ones: a NaN (by hand: the encoder refuses it), a wrong length, another version
     let mut nan = codec::encode(&telemetry("r1", 5), Encoding::Bincode).unwrap();
@@ -194,22 +208,46 @@ fn cases_samples_metrics_and_bad_samples_over_http() {
     put(&session, keys::telemetry("r1"), nan, Encoding::Bincode);
     let mut short = telemetry("r1", 6);
     short.state.k.pop();
-    put(&session, keys::telemetry("r1"), codec::encode(&short, Encoding::Json).unwrap(), Encoding::Json);
+    put(
+        &session,
+        keys::telemetry("r1"),
+        codec::encode(&short, Encoding::Json).unwrap(),
+        Encoding::Json,
+    );
     let mut v2 = telemetry("r1", 7);
     v2.version = 2;
-    put(&session, keys::telemetry("r1"), codec::encode(&v2, Encoding::Bincode).unwrap(), Encoding::Bincode);
+    put(
+        &session,
+        keys::telemetry("r1"),
+        codec::encode(&v2, Encoding::Bincode).unwrap(),
+        Encoding::Bincode,
+    );
 
-    wait_until("both cases and three bad samples", Duration::from_secs(10), || {
-        let (_, run) = get_json(&address, "/api/runs/r1");
-        run["run"]["bad"]["total"] == 3
-            && run["cases"].as_array().is_some_and(|c| {
-                c.len() == 2 && c.iter().all(|c| c["samples"] == steps && c["phase"] == "finished")
-            })
-    });
+    wait_until(
+        "both cases and three bad samples",
+        Duration::from_secs(10),
+        || {
+            let (_, run) = get_json(&address, "/api/runs/r1");
+            run["run"]["bad"]["total"] == 3
+                && run["cases"].as_array().is_some_and(|c| {
+                    c.len() == 2
+                        && c.iter()
+                            .all(|c| c["samples"] == steps && c["phase"] == "finished")
+                })
+        },
+    );
     let (code, run) = get_json(&address, "/api/runs/r1");
     assert_eq!(code, 200);
     let bad = &run["run"]["bad"]["by_reason"];
-    assert_eq!((bad["non_finite"].as_u64(), bad["length"].as_u64(), bad["version"].as_u64()), (Some(1), Some(1), Some(1)), "{bad}");
+    assert_eq!(
+        (
+            bad["non_finite"].as_u64(),
+            bad["length"].as_u64(),
+            bad["version"].as_u64()
+        ),
+        (Some(1), Some(1), Some(1)),
+        "{bad}"
+    );
     // The metrics are vsj-metrics' of the same points: the samples and the final state.
     let mut series = vsj_metrics::Trajectory::new(2);
     for seq in 0..=steps {
@@ -223,7 +261,11 @@ fn cases_samples_metrics_and_bad_samples_over_http() {
         assert_eq!(c["last_seq"], steps - 1);
         assert_eq!(c["telemetry"].as_array().unwrap().len(), steps as usize);
         for (metric, value) in expected.iter() {
-            assert_eq!(c["metrics"][metric.name()].as_f64(), Some(value), "{case} {metric}");
+            assert_eq!(
+                c["metrics"][metric.name()].as_f64(),
+                Some(value),
+                "{case} {metric}"
+            );
         }
     }
     // the run list
@@ -243,22 +285,47 @@ fn the_page_is_served_read_only_to_its_own_host() {
     let (code, head, body) = http(&address, "GET", "/", &address);
     assert_eq!(code, 200);
     assert!(body.contains("<canvas id=\"arm\""), "{body}");
-    assert!(head.to_lowercase().contains("content-security-policy: default-src 'none'"), "{head}");
+    assert!(
+        head.to_lowercase()
+            .contains("content-security-policy: default-src 'none'"),
+        "{head}"
+    );
     let (code, head, body) = http(&address, "GET", "/app.js", &address);
     assert_eq!(code, 200);
-    assert!(head.to_lowercase().contains("content-type: text/javascript"), "{head}");
+    assert!(
+        head.to_lowercase()
+            .contains("content-type: text/javascript"),
+        "{head}"
+    );
     assert!(body.contains("requestAnimationFrame"));
     // read only
     for method in ["POST", "PUT", "DELETE"] {
-        assert_eq!(http(&address, method, "/api/runs", &address).0, 405, "{method}");
+        assert_eq!(
+            http(&address, method, "/api/runs", &address).0,
+            405,
+            "{method}"
+        );
     }
     // another Host (a DNS-rebinding page) is refused; localhost with the right port is fine
-    assert_eq!(http(&address, "GET", "/api/status", "evil.example:80").0, 403);
+    assert_eq!(
+        http(&address, "GET", "/api/status", "evil.example:80").0,
+        403
+    );
     let port = address.rsplit(':').next().unwrap();
-    assert_eq!(http(&address, "GET", "/api/status", &format!("localhost:{port}")).0, 200);
+    assert_eq!(
+        http(&address, "GET", "/api/status", &format!("localhost:{port}")).0,
+        200
+    );
     // a dashboard told to connect somewhere that does not answer reports the link lost
     let s = status(&address);
-    assert_eq!((s["zenoh"]["connected"].as_bool(), s["zenoh"]["lost"].as_bool()), (Some(false), Some(true)), "{s}");
+    assert_eq!(
+        (
+            s["zenoh"]["connected"].as_bool(),
+            s["zenoh"]["lost"].as_bool()
+        ),
+        (Some(false), Some(true)),
+        "{s}"
+    );
     // a cross-origin WebSocket is refused
     let mut ws = TcpStream::connect(&address).unwrap();
     write!(ws, "GET /ws HTTP/1.1\r\nHost: {address}\r\nOrigin: http://evil.example\r\nUpgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n").unwrap();
@@ -275,7 +342,10 @@ fn an_address_that_is_not_loopback_needs_the_flag() {
         .unwrap();
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("not a loopback address") && err.contains("--allow-remote"), "{err}");
+    assert!(
+        err.contains("not a loopback address") && err.contains("--allow-remote"),
+        "{err}"
+    );
 }
 
 /// A WebSocket client: the upgrade, then `{"watch": run}`.
@@ -288,7 +358,11 @@ fn websocket(address: &str, run: &str) -> TcpStream {
         ws.read_exact(&mut byte).unwrap();
         head.push(byte[0]);
     }
-    assert!(String::from_utf8_lossy(&head).contains(" 101 "), "{}", String::from_utf8_lossy(&head));
+    assert!(
+        String::from_utf8_lossy(&head).contains(" 101 "),
+        "{}",
+        String::from_utf8_lossy(&head)
+    );
     // a masked text frame (clients must mask)
     let text = format!("{{\"watch\": \"{run}\"}}");
     let mask = [1u8, 2, 3, 4];
@@ -331,31 +405,62 @@ fn drain(mut ws: TcpStream) -> u64 {
 
 #[test]
 fn a_stuck_browser_is_dropped_while_the_zenoh_side_and_a_reader_keep_up() {
-    let (_dash, address, endpoint) = start(&["--client-queue", "64"]);
+    let (_dash, address, endpoint) = start(&["--client-queue", "256"]);
     let session = publisher_session(&endpoint, &address);
     let run = "burst";
-    put(&session, keys::telemetry(run), codec::encode(&telemetry(run, 0), Encoding::Bincode).unwrap(), Encoding::Bincode);
-    wait_until("the run", Duration::from_secs(10), || get_json(&address, &format!("/api/runs/{run}")).0 == 200);
+    put(
+        &session,
+        keys::telemetry(run),
+        codec::encode(&telemetry(run, 0), Encoding::Bincode).unwrap(),
+        Encoding::Bincode,
+    );
+    wait_until("the run", Duration::from_secs(10), || {
+        get_json(&address, &format!("/api/runs/{run}")).0 == 200
+    });
     // The stuck one never reads; the reader reads everything on its own thread.
     let stuck = websocket(&address, run);
-    stuck.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
+    stuck
+        .set_read_timeout(Some(Duration::from_secs(60)))
+        .unwrap();
     let reader = websocket(&address, run);
     let reading = std::thread::spawn(move || drain(reader));
     std::thread::sleep(Duration::from_millis(300));
-    let samples = 20_000u64;
+    // 40000 samples of about 1 KB at about 20000 a second: past what the kernel buffers for the
+    // stuck client, and within what the server sends to the reader.
+    let samples = 40_000u64;
     for seq in 1..=samples {
+        if seq % 20 == 0 {
+            std::thread::sleep(Duration::from_millis(1));
+        }
         let bytes = codec::encode(&telemetry(run, seq), Encoding::Bincode).unwrap();
         put(&session, keys::telemetry(run), bytes, Encoding::Bincode);
     }
-    wait_until("every sample accepted and the stuck client dropped", Duration::from_secs(30), || {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
         let s = status(&address);
-        s["server"]["samples"]["accepted"] == samples + 1 && s["server"]["clients"]["dropped_slow"] == 1
-    });
+        if s["server"]["samples"]["accepted"] == samples + 1
+            && s["server"]["clients"]["dropped_slow"] == 1
+        {
+            break;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "every sample accepted and the stuck client dropped: {}",
+            s["server"]
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
     let s = status(&address);
     assert_eq!(s["server"]["ingest_dropped"], 0, "{s}");
-    assert_eq!(s["server"]["clients"]["connected"], 1, "the reader is still connected: {s}");
+    assert_eq!(
+        s["server"]["clients"]["connected"], 1,
+        "the reader is still connected: {s}"
+    );
     let (_, snapshot) = get_json(&address, &format!("/api/runs/{run}"));
-    assert_eq!(snapshot["cases"][0]["samples"], samples + 1);
+    // the default --max-samples (30000) keeps the newest
+    assert_eq!(snapshot["cases"][0]["samples"], 30_000);
+    assert_eq!(snapshot["cases"][0]["dropped"], samples + 1 - 30_000);
+    assert_eq!(snapshot["cases"][0]["last_seq"], samples);
     drop(stuck);
     drop(_dash); // the server stops: the reader's connection closes
     let read = reading.join().unwrap();

@@ -345,12 +345,7 @@ impl Announcer {
     fn publish(&self, message: &CaseAnnouncement) {
         let sent = codec::encode(message, Encoding::Json)
             .map_err(|e| anyhow!("{e}"))
-            .and_then(|bytes| {
-                self.publisher
-                    .put(bytes)
-                    .wait()
-                    .map_err(|e| anyhow!("{e}"))
-            });
+            .and_then(|bytes| self.publisher.put(bytes).wait().map_err(|e| anyhow!("{e}")));
         if let Err(e) = sent {
             eprintln!(
                 "{}: cannot announce the case's {:?} to dashboards: {e}",

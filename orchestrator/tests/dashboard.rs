@@ -48,8 +48,21 @@ fn run_with_dashboard_prints_its_url_feeds_it_and_stops_it() {
     dashboard_binary_exists();
     let out = std::env::temp_dir().join(format!("vsj-dash-run-{}", std::process::id()));
     let child = orchestrator()
-        .args(["run", "scenarios/paper.toml", "--policy", "fixed", "--no-plots"])
-        .args(["--run", "dash-test", "--dashboard", "--dashboard-http", "127.0.0.1:0", "--out"])
+        .args([
+            "run",
+            "scenarios/paper.toml",
+            "--policy",
+            "fixed",
+            "--no-plots",
+        ])
+        .args([
+            "--run",
+            "dash-test",
+            "--dashboard",
+            "--dashboard-http",
+            "127.0.0.1:0",
+            "--out",
+        ])
         .arg(&out)
         .stdin(Stdio::null())
         .stdout(Stdio::null())
@@ -110,11 +123,18 @@ fn run_with_dashboard_prints_its_url_feeds_it_and_stops_it() {
         .status()
         .unwrap()
         .success());
-    let status = wait_exit(&mut run, Duration::from_secs(10), "the orchestrator ignores SIGTERM");
+    let status = wait_exit(
+        &mut run,
+        Duration::from_secs(10),
+        "the orchestrator ignores SIGTERM",
+    );
     assert!(status.success(), "{status:?}");
     let deadline = Instant::now() + Duration::from_secs(5);
     while get(&address, "/api/status").is_ok() {
-        assert!(Instant::now() < deadline, "the dashboard outlived its orchestrator");
+        assert!(
+            Instant::now() < deadline,
+            "the dashboard outlived its orchestrator"
+        );
         std::thread::sleep(Duration::from_millis(50));
     }
     let _ = std::fs::remove_dir_all(out);
@@ -123,7 +143,14 @@ fn run_with_dashboard_prints_its_url_feeds_it_and_stops_it() {
 #[test]
 fn a_dashboard_needs_a_controller() {
     let o = orchestrator()
-        .args(["run", "scenarios/paper.toml", "--controller", "none", "--dashboard", "--no-plots"])
+        .args([
+            "run",
+            "scenarios/paper.toml",
+            "--controller",
+            "none",
+            "--dashboard",
+            "--no-plots",
+        ])
         .output()
         .unwrap();
     assert!(!o.status.success());
@@ -136,13 +163,22 @@ fn orchestrator_dashboard_runs_vsj_dashboard_with_its_arguments() {
     dashboard_binary_exists();
     // vsj-dashboard's own refusal, so the arguments went through
     let o = orchestrator()
-        .args(["dashboard", "--http", "0.0.0.0:0", "--connect", "tcp/127.0.0.1:9"])
+        .args([
+            "dashboard",
+            "--http",
+            "0.0.0.0:0",
+            "--connect",
+            "tcp/127.0.0.1:9",
+        ])
         .output()
         .unwrap();
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("not a loopback address"), "{err}");
-    let o = orchestrator().args(["dashboard", "--help"]).output().unwrap();
+    let o = orchestrator()
+        .args(["dashboard", "--help"])
+        .output()
+        .unwrap();
     assert!(o.status.success());
     assert!(String::from_utf8_lossy(&o.stdout).contains("--allow-remote"));
 }

@@ -833,7 +833,9 @@ fn the_dashboard_identity_may_subscribe_and_nothing_else() {
     let stdout = child.stdout.take().unwrap();
     let _dashboard = Proc(child);
     let mut line = String::new();
-    std::io::BufReader::new(stdout).read_line(&mut line).unwrap();
+    std::io::BufReader::new(stdout)
+        .read_line(&mut line)
+        .unwrap();
     let address = line
         .trim()
         .strip_prefix("vsj-dashboard: serving http://")
@@ -842,7 +844,11 @@ fn the_dashboard_identity_may_subscribe_and_nothing_else() {
         .to_string();
     let deadline = Instant::now() + Duration::from_secs(10);
     while dashboard_get(&address, "/api/status")["zenoh"]["connected"] != true {
-        assert!(Instant::now() < deadline, "the dashboard did not connect: {}", secure.log());
+        assert!(
+            Instant::now() < deadline,
+            "the dashboard did not connect: {}",
+            secure.log()
+        );
         std::thread::sleep(Duration::from_millis(50));
     }
     std::thread::sleep(Duration::from_millis(300));
@@ -861,13 +867,20 @@ fn the_dashboard_identity_may_subscribe_and_nothing_else() {
             assert!(case["metrics"]["base_rate_p2p"].is_number(), "{case}");
             break;
         }
-        assert!(Instant::now() < deadline, "the dashboard did not get the run: {run}");
+        assert!(
+            Instant::now() < deadline,
+            "the dashboard did not get the run: {run}"
+        );
         std::thread::sleep(Duration::from_millis(50));
     }
 
     // Refused: everything but subscribing, with the dashboard's credentials and no client-side ACL.
     let intruder = open(secure.client("dashboard", &attacker(vec![])));
-    assert_eq!(connected_to(&intruder), 1, "the dashboard identity connects");
+    assert_eq!(
+        connected_to(&intruder),
+        1,
+        "the dashboard identity connects"
+    );
     let observer = open(secure.client("monitor", &[]));
     let samples = observer
         .declare_subscriber("vsj/**")
@@ -884,9 +897,17 @@ fn the_dashboard_identity_may_subscribe_and_nothing_else() {
         .unwrap();
     std::thread::sleep(Duration::from_millis(300));
     // a query: no command (the orchestrator's twin gets one)
-    assert_eq!(ask(&intruder, "forged-by-dashboard"), (vec![], 0), "the dashboard identity may not query");
+    assert_eq!(
+        ask(&intruder, "forged-by-dashboard"),
+        (vec![], 0),
+        "the dashboard identity may not query"
+    );
     let orchestrator = open(secure.client("orchestrator", &[]));
-    assert_eq!(ask(&orchestrator, "dashboard-twin").0.len(), 1, "the orchestrator may");
+    assert_eq!(
+        ask(&orchestrator, "dashboard-twin").0.len(),
+        1,
+        "the orchestrator may"
+    );
     // puts, a case announcement and a stiffness sample, a queryable and a token
     let sample = StiffnessSample {
         version: VERSION,
@@ -948,7 +969,11 @@ fn the_dashboard_identity_may_subscribe_and_nothing_else() {
     }
     assert!(forged.is_empty(), "forged puts arrived: {forged:?}");
     while let Ok(Some(t)) = tokens.try_recv() {
-        assert_ne!(t.key_expr().as_str(), forged_token_key, "a forged token arrived");
+        assert_ne!(
+            t.key_expr().as_str(),
+            forged_token_key,
+            "a forged token arrived"
+        );
     }
     assert!(
         dashboard_get(&address, "/api/runs/forged-by-dashboard").is_null(),
@@ -959,6 +984,10 @@ fn the_dashboard_identity_may_subscribe_and_nothing_else() {
         .iter()
         .map(|c| c.seq)
         .collect();
-    assert_eq!(seqs, [0], "the controller's command alone: the dashboard identity's queryable serves no one");
+    assert_eq!(
+        seqs,
+        [0],
+        "the controller's command alone: the dashboard identity's queryable serves no one"
+    );
     secure.stop();
 }

@@ -189,11 +189,7 @@ impl Finite for CaseAnnouncement {
             .chain(geometry)
             .chain(impact),
         )
-        .or_else(|| {
-            self.final_state
-                .as_ref()
-                .and_then(|s| s.first_non_finite())
-        })
+        .or_else(|| self.final_state.as_ref().and_then(|s| s.first_non_finite()))
     }
 }
 
@@ -314,7 +310,10 @@ pub fn validate_request(request: &StepRequest, joints: Option<usize>) -> Result<
 fn joint_count(joints: Option<usize>, first: usize) -> Result<usize, WireError> {
     let n = joints.unwrap_or(first);
     if n == 0 {
-        return Err(WireError::new(ErrorCode::Length, "the message has no joints"));
+        return Err(WireError::new(
+            ErrorCode::Length,
+            "the message has no joints",
+        ));
     }
     Ok(n)
 }
@@ -344,7 +343,10 @@ pub fn validate_telemetry(telemetry: &Telemetry, joints: Option<usize>) -> Resul
 
 /// The checks a viewer of `vsj/{run}/stiffness` makes after [`decode`]: version 1, and one entry
 /// per joint (`joints`, or `k_actual`'s length) in both vectors.
-pub fn validate_stiffness(sample: &StiffnessSample, joints: Option<usize>) -> Result<(), WireError> {
+pub fn validate_stiffness(
+    sample: &StiffnessSample,
+    joints: Option<usize>,
+) -> Result<(), WireError> {
     check_version(sample.version)?;
     let n = joint_count(joints, sample.k_actual.len())?;
     check_len("k_actual", sample.k_actual.len(), n)?;
