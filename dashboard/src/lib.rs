@@ -42,6 +42,8 @@ pub struct Options {
     pub client_queue: usize,
     /// payloads queued between Zenoh and the ingest thread before they are dropped (and counted)
     pub ingest_queue: usize,
+    /// stop when standard input reaches its end
+    pub stop_with_stdin: bool,
 }
 
 /// The endpoints of the session when none are given: connect to a controller on the default
@@ -149,7 +151,7 @@ pub fn serve(options: Options) -> Result<()> {
             ingest::KEYS
         );
         axum::serve(listener, web::router(app))
-            .with_graceful_shutdown(stopped())
+            .with_graceful_shutdown(stopped(options.stop_with_stdin))
             .await
             .context("serving HTTP")
     })?;
@@ -164,12 +166,24 @@ pub fn serve(options: Options) -> Result<()> {
     Ok(())
 }
 
-async fn stopped() {
+/// Resolves on SIGINT or SIGTERM, or (with `stdin`) when standard input ends.
+async fn stopped(stdin: bool) {
     let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
         .expect("installing the SIGTERM handler");
+    let (tx, eof) = tokio::sync::oneshot::channel::<()>();
+    if stdin {
+        std::thread::spawn(move || {
+            let mut sink = [0u8; 256];
+            while matches!(std::io::Read::read(&mut std::io::stdin(), &mut sink), Ok(n) if n > 0) {}
+            let _ = tx.send(());
+        });
+    } else {
+        std::mem::forget(tx);
+    }
     tokio::select! {
         _ = tokio::signal::ctrl_c() => {}
         _ = term.recv() => {}
+        _ = eof => {}
     }
     eprintln!("vsj-dashboard: stopping");
 }

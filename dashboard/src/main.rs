@@ -39,6 +39,10 @@ struct Cli {
     /// messages queued per browser before it is dropped as too slow
     #[arg(long, default_value_t = 4096)]
     client_queue: usize,
+    /// stop when standard input reaches its end (so that a parent's death, even by SIGKILL, stops
+    /// the dashboard it started: `orchestrator --dashboard` holds the other end)
+    #[arg(long)]
+    stop_with_stdin: bool,
 }
 
 fn main() -> Result<()> {
@@ -57,5 +61,6 @@ fn main() -> Result<()> {
         max_clients: cli.max_clients,
         client_queue: cli.client_queue,
         ingest_queue: 65_536,
+        stop_with_stdin: cli.stop_with_stdin,
     })
 }

@@ -98,6 +98,9 @@ pub struct Beside {
     child: Arc<Mutex<Option<Child>>>,
     /// set once the run is over: a signal then ends the hold instead of the process
     holding: Arc<AtomicBool>,
+    /// the write end of the dashboard's stdin: when this process dies, however, it closes, and the
+    /// dashboard (started with --stop-with-stdin) stops
+    _lifeline: Option<std::process::ChildStdin>,
     signals: Option<mpsc::Receiver<()>>,
     endpoint: Option<String>,
     pub url: Option<String>,
@@ -126,6 +129,7 @@ impl Beside {
         let mut beside = Self {
             child: Arc::new(Mutex::new(None)),
             holding: Arc::new(AtomicBool::new(false)),
+            _lifeline: None,
             signals: None,
             endpoint: flags.dashboard_endpoint.clone(),
             url: None,
@@ -137,7 +141,8 @@ impl Beside {
         let binary = binary();
         let mut child = Command::new(&binary)
             .args(["--http", &flags.dashboard_http, "--listen", &endpoint])
-            .stdin(Stdio::null())
+            .arg("--stop-with-stdin")
+            .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
             .spawn()
@@ -156,6 +161,7 @@ impl Beside {
                 return Err(e);
             }
         };
+        beside._lifeline = child.stdin.take();
         *beside.child.lock().unwrap_or_else(|p| p.into_inner()) = Some(child);
         let (tx, rx) = mpsc::channel();
         let (child, holding) = (beside.child.clone(), beside.holding.clone());
@@ -185,9 +191,13 @@ impl Beside {
     }
 
     /// After the run: a started dashboard stays up until SIGINT or SIGTERM (or until it exits by
-    /// itself), then stops.
-    pub fn hold(self) {
+    /// itself), then stops. A run that failed says so first (its error is reported again when
+    /// the command exits).
+    pub fn hold(self, failure: Option<&anyhow::Error>) {
         self.holding.store(true, Ordering::SeqCst);
+        if let (Some(e), Some(_)) = (failure, &self.signals) {
+            eprintln!("the run failed: {e:#}");
+        }
         let exited = |child: &Mutex<Option<Child>>| {
             child
                 .lock()

@@ -178,7 +178,7 @@ fn main() -> Result<()> {
                 args.out.as_deref(),
                 !args.no_plots,
             );
-            beside.hold();
+            beside.hold(out.as_ref().err());
             eprintln!("results in {}", out?.display());
         }
         Command::Compare { args } => {
@@ -191,7 +191,7 @@ fn main() -> Result<()> {
                 args.out.as_deref(),
                 !args.no_plots,
             );
-            beside.hold();
+            beside.hold(out.as_ref().err());
             eprintln!("results in {}", out?.display());
         }
         Command::Bench {

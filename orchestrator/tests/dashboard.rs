@@ -182,3 +182,47 @@ fn orchestrator_dashboard_runs_vsj_dashboard_with_its_arguments() {
     assert!(o.status.success());
     assert!(String::from_utf8_lossy(&o.stdout).contains("--allow-remote"));
 }
+
+#[test]
+fn a_killed_orchestrator_takes_its_dashboard_along() {
+    dashboard_binary_exists();
+    let out = std::env::temp_dir().join(format!("vsj-dash-kill-{}", std::process::id()));
+    let child = orchestrator()
+        .args([
+            "run",
+            "scenarios/paper.toml",
+            "--policy",
+            "fixed",
+            "--no-plots",
+        ])
+        .args(["--dashboard", "--dashboard-http", "127.0.0.1:0", "--out"])
+        .arg(&out)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut run = Proc(child);
+    let mut lines = std::io::BufReader::new(run.0.stderr.take().unwrap()).lines();
+    let address = lines
+        .by_ref()
+        .map_while(Result::ok)
+        .find_map(|l| {
+            l.strip_prefix("dashboard: http://")
+                .map(|u| u.trim_end_matches('/').to_string())
+        })
+        .expect("no URL printed");
+    assert!(get(&address, "/api/status").is_ok());
+    // SIGKILL: no handler runs; the dashboard sees its stdin close
+    run.0.kill().unwrap();
+    run.0.wait().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while get(&address, "/api/status").is_ok() {
+        assert!(
+            Instant::now() < deadline,
+            "the dashboard outlived a killed orchestrator"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let _ = std::fs::remove_dir_all(out);
+}
