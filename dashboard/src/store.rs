@@ -177,6 +177,8 @@ pub struct Case {
     start: Option<CaseAnnouncement>,
     end: Option<CaseAnnouncement>,
     opened_us: u64,
+    /// when the end announcement arrived, µs
+    ended_us: u64,
     telemetry: Series<TelemetryRow>,
     stiffness: Series<StiffnessRow>,
     optimizer: Series<OptimizerRow>,
@@ -194,6 +196,7 @@ impl Case {
             start: None,
             end: None,
             opened_us: now_us,
+            ended_us: 0,
             telemetry: Series::default(),
             stiffness: Series::default(),
             optimizer: Series::default(),
@@ -425,10 +428,20 @@ impl Run {
     }
 
     /// The case a sample of `seq` belongs to, opening one if the sample starts a case.
+    ///
+    /// The end announcement comes from the orchestrator and the samples from the controller, by
+    /// other links: the case's last samples may arrive after its end. A sample that is not a
+    /// case's first (`seq > 0`, within the case's steps), or an optimiser sample, that arrives
+    /// within 2 s of the end belongs to the ended case.
     fn case_for(&mut self, seq: Option<u64>, now_us: u64) -> usize {
         let opens = match (self.cases.last_mut(), seq) {
             (None, _) => true,
-            (Some(c), _) if c.ended() => true,
+            (Some(c), _) if c.ended() => {
+                let steps = c.description().map_or(0, |a| a.steps);
+                let late = now_us.saturating_sub(c.ended_us) < ATTACH_US
+                    && seq.is_none_or(|s| s > 0 && s < steps);
+                !late
+            }
             (Some(c), Some(0)) if c.seq_high.is_some_and(|h| h > 0) => {
                 if c.announced() {
                     c.restarts += 1;
@@ -715,6 +728,24 @@ impl Store {
                 let message =
                     json!({"type": "telemetry", "run": run_id, "case": index, "row": &*row});
                 case.telemetry.put(row.seq, row, limit);
+                if case.ended() {
+                    // a late sample: the case may be complete now
+                    case.compute_metrics();
+                    let labels = run.labels();
+                    let summary = json!({
+                        "type": "case",
+                        "run": run_id,
+                        "case": index,
+                        "summary": run.cases[index].summary(index, &labels[index]),
+                    });
+                    return [message, summary]
+                        .into_iter()
+                        .map(|m| Update {
+                            run: run_id.to_string(),
+                            message: m.to_string().into(),
+                        })
+                        .collect();
+                }
                 message
             }
             Parsed::Stiffness(s) => {
@@ -754,6 +785,7 @@ impl Store {
                     CasePhase::Start => case.start = Some(*a),
                     CasePhase::Finished | CasePhase::Failed => {
                         case.end = Some(*a);
+                        case.ended_us = now_us;
                         case.compute_metrics();
                     }
                 }
@@ -1032,6 +1064,55 @@ mod tests {
         assert_eq!(c.len(), 2, "{c:?}");
         assert_eq!(c[1]["label"], "soft-grasp");
         assert_eq!(c[1]["samples"], 2);
+    }
+
+    #[test]
+    fn samples_that_arrive_after_their_end_join_their_case() {
+        let mut store = Store::new(Limits::default());
+        put_case(
+            &mut store,
+            &announcement("e", "fixed", CasePhase::Start, 5),
+            1,
+        );
+        for seq in 0..3 {
+            put_telemetry(&mut store, "e", seq, 2 + seq);
+        }
+        // the end overtakes the last two samples
+        put_case(
+            &mut store,
+            &announcement("e", "fixed", CasePhase::Finished, 5),
+            10,
+        );
+        assert!(cases(&store, "e")[0]["metrics"]["missing"].is_string());
+        put_telemetry(&mut store, "e", 3, 11);
+        let updates = put_telemetry(&mut store, "e", 4, 12);
+        assert_eq!(updates.len(), 2, "the sample and the case's new summary");
+        let c = cases(&store, "e");
+        assert_eq!(c.len(), 1, "{c:?}");
+        assert_eq!(c[0]["samples"], 5);
+        assert!(
+            c[0]["metrics"]["peak_base_rate"].is_number(),
+            "{}",
+            c[0]["metrics"]
+        );
+        // the next case's first sample opens a case, late or not
+        put_telemetry(&mut store, "e", 0, 13);
+        assert_eq!(cases(&store, "e").len(), 2);
+        // and a sample long after an end opens one too
+        let mut store = Store::new(Limits::default());
+        put_case(
+            &mut store,
+            &announcement("f", "fixed", CasePhase::Start, 5),
+            1,
+        );
+        put_telemetry(&mut store, "f", 0, 2);
+        put_case(
+            &mut store,
+            &announcement("f", "fixed", CasePhase::Finished, 5),
+            3,
+        );
+        put_telemetry(&mut store, "f", 1, 3 + ATTACH_US);
+        assert_eq!(cases(&store, "f").len(), 2);
     }
 
     #[test]

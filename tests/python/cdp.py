@@ -38,7 +38,7 @@ def chromium_binary():
 class Browser:
     """Headless Chromium with one page, driven over CDP."""
 
-    def __init__(self, width=1440, height=1600):
+    def __init__(self, width=1440, height=1000):
         binary = chromium_binary()
         if binary is None:
             raise RuntimeError("chromium is not installed (scripts/setup.sh installs Debian's chromium)")
@@ -58,6 +58,10 @@ class Browser:
         self.next_id = 0
         self.send("Page.enable")
         self.send("Runtime.enable")
+        self.width, self.height = width, height
+        self.resize(width, height)
+
+    def resize(self, width, height):
         self.send("Emulation.setDeviceMetricsOverride",
                   {"width": width, "height": height, "deviceScaleFactor": 1, "mobile": False})
 
@@ -126,7 +130,14 @@ class Browser:
         raise AssertionError(f"{what or expression}: still {last!r} after {timeout} s")
 
     def screenshot(self, path):
-        data = self.send("Page.captureScreenshot", {"format": "png"})["data"]
+        """A PNG of the whole page (the viewport grown to the page's height for the shot), saved to `path`."""
+        height = int(self.evaluate("Math.ceil(document.documentElement.scrollHeight)"))
+        self.resize(self.width, max(self.height, height))
+        try:
+            self.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+            data = self.send("Page.captureScreenshot", {"format": "png"})["data"]
+        finally:
+            self.resize(self.width, self.height)
         png = base64.b64decode(data)
         pathlib.Path(path).parent.mkdir(parents=True, exist_ok=True)
         pathlib.Path(path).write_bytes(png)

@@ -113,8 +113,10 @@ def test_a_compare_is_shown_case_by_case_with_the_numbers_of_its_trajectories(br
             "&& document.querySelectorAll('#metrics td[data-case=\"ratio\"]').length === 5 ? s : null; })()",
             30, "both cases shown up to seq 499, finished, with their metrics")
         assert seqs == [["fixed", "499"], ["soft-grasp", "499"]]
-        listed = browser.evaluate(f"document.querySelector('li.run[data-run=\"{RUN}\"] .cases').textContent")
-        assert "fixed: 500 samples, last seq 499" in listed and "soft-grasp: 500 samples, last seq 499" in listed, listed
+        # the run list (from the status, four times a second) lists both cases too
+        browser.wait_for(f"(() => {{ const t = document.querySelector('li.run[data-run=\"{RUN}\"] .cases').textContent; "
+                         "return t.includes('fixed: 500 samples, last seq 499') "
+                         "&& t.includes('soft-grasp: 500 samples, last seq 499'); })()", 10, "the run list")
         browser.evaluate("(() => { __vsj.record = false; return true; })()")
         frames = json.loads(browser.evaluate("JSON.stringify({f: __vsj.frameMs, d: __vsj.drawMs})"))
 
@@ -158,12 +160,14 @@ def test_a_compare_is_shown_case_by_case_with_the_numbers_of_its_trajectories(br
 
         # Not blank: pixel statistics of the screenshot, over each canvas.
         png = browser.screenshot(ARTEFACTS / "dashboard.png")
+        # the canvases' boxes in page coordinates (the screenshot is of the whole page)
+        boxes = {c: box(browser, c) for c in ("arm", "chart-omega", "chart-qd", "chart-k", "chart-opt")}
         if cdp.env_flag("VSJ_README_SCREENSHOT"):
             shutil.copyfile(ARTEFACTS / "dashboard.png", ROOT / "docs" / "img" / "dashboard.png")
         pixels = cdp.read_png(png)
         stats = {}
         for canvas in ("arm", "chart-omega", "chart-qd", "chart-k", "chart-opt"):
-            stats[canvas] = s = cdp.pixel_stats(pixels, box(browser, canvas))
+            stats[canvas] = s = cdp.pixel_stats(pixels, boxes[canvas])
             assert s["non_background"] > 0.01 and s["colours"] >= 8, f"{canvas} looks blank: {s}"
         frame_rate = 1000 * len(frames["f"]) / sum(frames["f"]) if frames["f"] else None
         (ARTEFACTS / "pixels.json").write_text(json.dumps(
