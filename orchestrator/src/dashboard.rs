@@ -325,9 +325,13 @@ impl Announcer {
             final_t: None,
             error: None,
         };
+        // Express (not batched) and blocking rather than dropping: an announcement is rare, and
+        // the end's must leave before the process does.
         let publisher = match session
             .declare_publisher(keys::case(run))
             .encoding(Encoding::Json.mime())
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .express(true)
             .wait()
         {
             Ok(p) => p,

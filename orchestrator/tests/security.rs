@@ -869,7 +869,8 @@ fn the_dashboard_identity_may_subscribe_and_nothing_else() {
         }
         assert!(
             Instant::now() < deadline,
-            "the dashboard did not get the run: {run}"
+            "the dashboard did not get the run: {}",
+            dashboard_get(&address, "/api/status")["runs"]
         );
         std::thread::sleep(Duration::from_millis(50));
     }
