@@ -681,7 +681,8 @@ impl Store {
             let expected = run
                 .cases
                 .last()
-                .filter(|c| !c.ended() && !(seq == Some(0) && !c.announced()))
+                // an unannounced case's seq 0 opens a new case, of any joint count
+                .filter(|c| !c.ended() && (seq != Some(0) || c.announced()))
                 .and_then(Case::joints);
             match expected {
                 Some(n) if n != joints => Err(WireError::new(

@@ -358,7 +358,8 @@ pub fn validate_stiffness(
 pub fn validate_case(case: &CaseAnnouncement) -> Result<(), WireError> {
     check_version(case.version)?;
     let n = joint_count(Some(case.joints as usize), 0)?;
-    if !(case.step > 0.0) || case.stop < case.start {
+    // decode has refused NaN, so the comparisons are total
+    if case.step <= 0.0 || case.stop < case.start {
         return Err(WireError::new(
             ErrorCode::Decode,
             format!(
