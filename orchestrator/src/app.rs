@@ -4,7 +4,7 @@ use crate::case::{open_case, ControllerAt};
 use crate::link::LinkError;
 use crate::lockstep::{Resume, Supervisor};
 use crate::metrics::{self, CaseMetrics};
-use crate::process::{spawn_controller, ChildGuard};
+use crate::process::ChildGuard;
 use crate::record::Trajectory;
 use crate::scenario::{OnFailure, PolicyKind, Scenario};
 use anyhow::{anyhow, bail, Context, Result};
@@ -72,6 +72,8 @@ pub struct Network {
     pub run: String,
     /// the endpoints, or a Zenoh config file
     pub zenoh: ZenohArgs,
+    /// the Zenoh endpoint of a live dashboard to feed (`--dashboard`; see [`crate::dashboard`])
+    pub dashboard: Option<String>,
 }
 
 /// The result of one case.
@@ -110,9 +112,15 @@ pub fn run_case(
         ControllerMode::Spawn => {
             let settings = write_settings(dir, scenario)?;
             let log = dir.join("controller.log");
-            let spawned = spawn_controller(policy, settings.as_deref(), Some(&log))?;
+            let spawned = crate::process::spawn_controller_with(
+                policy,
+                settings.as_deref(),
+                Some(&log),
+                &crate::dashboard::controller_args(net),
+            )?;
             let mut zenoh = net.zenoh.clone();
             zenoh.connect.insert(0, spawned.endpoint.clone());
+            zenoh.connect.extend(crate::dashboard::endpoints(net));
             child = Some(spawned);
             Some(vsj_zenoh::open(zenoh.config()?)?)
         }
@@ -121,6 +129,7 @@ pub fn run_case(
             if zenoh.listen.is_empty() && zenoh.connect.is_empty() {
                 zenoh.listen = vec!["tcp/127.0.0.1:7447".to_string()];
             }
+            zenoh.connect.extend(crate::dashboard::endpoints(net));
             Some(vsj_zenoh::open(zenoh.config()?)?)
         }
     };
@@ -153,6 +162,18 @@ pub fn run_case(
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     bar.set_prefix(policy.to_string());
+    let announcer = match &case.controller {
+        Some((wiring, _)) => crate::dashboard::Announcer::start(
+            session.as_ref(),
+            &net.run,
+            policy,
+            &mut case.slave,
+            wiring,
+            scenario,
+            net.dashboard.is_some(),
+        ),
+        None => None,
+    };
     let result = case.lockstep(scenario).run(
         |k| bar.set_position(k as u64),
         &mut Master {
@@ -165,6 +186,9 @@ pub fn run_case(
     let csv = dir.join("trajectory.csv");
     match result {
         Ok(finished) => {
+            if let (Some(a), Some((wiring, _))) = (&announcer, &case.controller) {
+                a.end(wiring, &finished.trajectory, None);
+            }
             finished.trajectory.write_csv(&csv)?;
             let metrics = metrics::of_trajectory(&finished.trajectory, &scenario.connections);
             if !finished.resumes.is_empty() {
@@ -181,6 +205,9 @@ pub fn run_case(
             })
         }
         Err(aborted) => {
+            if let (Some(a), Some((wiring, _))) = (&announcer, &case.controller) {
+                a.end(wiring, &aborted.trajectory, Some(&aborted.error));
+            }
             aborted.trajectory.write_csv(&csv)?;
             let rows = aborted.trajectory.rows.len();
             let resumed = match aborted.resumes.len() {

@@ -10,6 +10,7 @@
 pub mod app;
 pub mod bench;
 pub mod case;
+pub mod dashboard;
 pub mod fmu;
 pub mod info;
 pub mod link;

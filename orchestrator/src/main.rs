@@ -1,9 +1,10 @@
-//! `orchestrator`: run, compare, sweep, info, monitor, bench. Argument parsing only; see the library.
+//! `orchestrator`: run, compare, sweep, info, monitor, dashboard, bench. Argument parsing only; see the library.
 
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use orchestrator::app::{self, ControllerMode, Network};
 use orchestrator::{outln, stdout};
+use orchestrator::dashboard::Beside;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use vsj_protocol::PolicyKind;
@@ -53,6 +54,8 @@ struct RunArgs {
     on_failure: Option<orchestrator::scenario::OnFailure>,
     #[command(flatten)]
     net: Net,
+    #[command(flatten)]
+    dashboard: orchestrator::dashboard::Flags,
 }
 
 #[derive(Subcommand)]
@@ -129,6 +132,14 @@ enum Command {
         #[arg(long)]
         count: Option<u64>,
     },
+    /// Serve the live dashboard in the browser (runs vsj-dashboard with these arguments; see
+    /// `orchestrator dashboard --help`)
+    #[command(disable_help_flag = true)]
+    Dashboard {
+        /// vsj-dashboard's arguments: --http ADDR, --listen/--connect EP, --zenoh-config FILE, ...
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<std::ffi::OsString>,
+    },
 }
 
 fn mode(m: Mode) -> ControllerMode {
@@ -143,6 +154,7 @@ fn network(n: Net) -> Network {
     Network {
         run: n.run,
         zenoh: n.zenoh,
+        dashboard: None,
     }
 }
 
@@ -166,28 +178,32 @@ fn main() -> ExitCode {
 fn run() -> Result<()> {
     match Cli::parse().command {
         Command::Run { args, policy } => {
+            let beside = Beside::start(&args.dashboard, !matches!(args.controller, Mode::None))?;
             let out = app::run(
                 &args.scenario,
                 mode(args.controller),
                 policy,
                 args.on_failure,
-                &network(args.net),
+                &beside.feed(network(args.net)),
                 args.out.as_deref(),
                 !args.no_plots,
-            )?;
-            eprintln!("results in {}", out.display());
+            );
+            beside.hold(out.as_ref().err());
+            eprintln!("results in {}", out?.display());
         }
         Command::Compare { args, policies } => {
+            let beside = Beside::start(&args.dashboard, !matches!(args.controller, Mode::None))?;
             let out = app::compare(
                 &args.scenario,
                 &policies,
                 mode(args.controller),
                 args.on_failure,
-                &network(args.net),
+                &beside.feed(network(args.net)),
                 args.out.as_deref(),
                 !args.no_plots,
-            )?;
-            eprintln!("results in {}", out.display());
+            );
+            beside.hold(out.as_ref().err());
+            eprintln!("results in {}", out?.display());
         }
         Command::Bench {
             scenario,
@@ -229,6 +245,7 @@ fn run() -> Result<()> {
                 net: Network {
                     run: String::new(),
                     zenoh,
+                    dashboard: None,
                 },
                 out: out.clone(),
                 show_progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
@@ -250,6 +267,7 @@ fn run() -> Result<()> {
             &orchestrator::fmu::describe(&fmu)?,
         ))?,
         Command::Monitor { net, count } => orchestrator::monitor::run(&network(net), count)?,
+        Command::Dashboard { args } => orchestrator::dashboard::exec(&args)?,
     }
     Ok(())
 }

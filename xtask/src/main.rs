@@ -9,8 +9,14 @@ use std::process::Command;
 
 const MODEL_IDENTIFIER: &str = "vsj_space_manipulator";
 
+/// The workspace this xtask runs for. `cargo run` sets `CARGO_MANIFEST_DIR` at run time; the
+/// compile-time value is only the fallback, because a target directory shared by two checkouts
+/// may hold an xtask built from the other one.
 fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
+    let manifest_dir = std::env::var_os("CARGO_MANIFEST_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")));
+    manifest_dir
         .parent()
         .expect("xtask sits in the workspace")
         .to_path_buf()
