@@ -3,6 +3,13 @@
 //! A rule is a survive set `S1` (live neighbour counts that keep a live cell alive, eq. 24) and a birth set
 //! `S2` (counts that bring a dead cell to life, eq. 25), on the count of live Moore neighbours on the torus.
 //! The paper's garbled eqs. (26)-(28) are read as S23/B3, S1234/B4567 and S2468/B1357 (SPEC section 4).
+//!
+//! The automaton is deterministic and the grid small, so from any start it soon enters a cycle (a period of 1-3
+//! generations after 0-40 on a 5 x 5 torus, for every rule), and a cell dead throughout that cycle never evolves
+//! again. [`StateHistory`] spots the first repeated state, so that the solver can re-seed the grid there, as it
+//! does when the grid dies out (which is the cycle of period 1 on the empty grid).
+
+use std::collections::HashSet;
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -96,6 +103,32 @@ pub fn reseed_if_extinct<R: Rng>(torus: &Torus, alive: &mut Vec<bool>, rng: &mut
     }
     *alive = random_states(torus, rng);
     true
+}
+
+/// The live/dead grids seen since the grid was last seeded.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct StateHistory {
+    seen: HashSet<Vec<bool>>,
+}
+
+/// The most states a [`StateHistory`] keeps before it starts over (a cycle longer than this goes unnoticed;
+/// none of the rules comes near it on the grids used).
+const HISTORY_LIMIT: usize = 1 << 16;
+
+impl StateHistory {
+    /// Forgets every state (the grid has just been seeded).
+    pub fn clear(&mut self) {
+        self.seen.clear();
+    }
+
+    /// Records `alive` and says whether it had been seen since the last [`StateHistory::clear`]: the
+    /// deterministic automaton then repeats the states in between forever.
+    pub fn revisits(&mut self, alive: &[bool]) -> bool {
+        if self.seen.len() >= HISTORY_LIMIT {
+            self.seen.clear();
+        }
+        !self.seen.insert(alive.to_vec())
+    }
 }
 
 #[cfg(test)]
@@ -195,6 +228,42 @@ mod tests {
         }
         let fraction = live as f64 / (2000.0 * 9.0);
         assert!((0.47..0.54).contains(&fraction), "{fraction}");
+    }
+
+    #[test]
+    fn every_rule_cycles_within_a_few_generations_and_leaves_cells_dead_throughout() {
+        // The measurement behind re-seeding on a repeated state: 5 x 5 torus, 200 random starts per rule.
+        let torus = Torus::new(5).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        for rule in CaRule::ALL {
+            let (mut longest_transient, mut frozen_cells) = (0, 0);
+            for _ in 0..200 {
+                let mut alive = random_states(&torus, &mut rng);
+                let mut history = StateHistory::default();
+                let mut states = Vec::new();
+                while !history.revisits(&alive) {
+                    states.push(alive.clone());
+                    alive = ca_step(&torus, rule, &alive);
+                }
+                let cycle_start = states.iter().position(|s| *s == alive).unwrap();
+                longest_transient = longest_transient.max(cycle_start);
+                let cycle = &states[cycle_start..];
+                frozen_cells += (0..25).filter(|&c| cycle.iter().all(|s| !s[c])).count();
+            }
+            assert!(longest_transient < 60, "{rule:?} {longest_transient}");
+            // On average at least 2 of the 25 cells never live again once the cycle is reached.
+            assert!(frozen_cells >= 400, "{rule:?} {frozen_cells}");
+        }
+    }
+
+    #[test]
+    fn history_reports_the_first_repeat_and_forgets_on_clear() {
+        let mut history = StateHistory::default();
+        assert!(!history.revisits(&[true, false]));
+        assert!(!history.revisits(&[false, true]));
+        assert!(history.revisits(&[true, false]));
+        history.clear();
+        assert!(!history.revisits(&[true, false]));
     }
 
     #[test]

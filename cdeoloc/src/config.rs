@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::orthogonal_crossover::FirstLevel;
 use crate::{CaRule, Error, FSchedule};
 
 /// The largest grid side accepted (`NP = 4096`), far above anything a control period can afford.
@@ -38,8 +39,15 @@ pub struct CdeolocConfig {
     pub f_schedule: FSchedule,
     /// Which life rule decides the live cells.
     pub ca_rule: CaRule,
+    /// Which vector the orthogonal array's first level takes components from (see
+    /// [`crate::orthogonal_crossover`]).
+    pub first_level: FirstLevel,
     /// Whether orthogonal crossover adds the factor-analysis-predicted best combination as an extra trial.
     pub factor_analysis: bool,
+    /// Whether the live/dead grid is re-seeded at random when it comes back to a state it had since it was last
+    /// seeded (a cycle, in which the cells dead throughout would never evolve again); `false` re-seeds only a grid
+    /// that died out.
+    pub reseed_on_cycle: bool,
     /// Seed of the `ChaCha8Rng` that drives every random draw.
     pub seed: u64,
     /// Most objective calls per `solve` call, initialisation or re-evaluation included. At least 1.
@@ -58,7 +66,9 @@ impl Default for CdeolocConfig {
             f0: 0.3,
             f_schedule: FSchedule::Adaptive,
             ca_rule: CaRule::Rule3,
+            first_level: FirstLevel::Parent,
             factor_analysis: true,
+            reseed_on_cycle: false,
             seed: 0,
             eval_budget: 400,
             time_budget_us: None,

@@ -44,6 +44,7 @@ mod population;
 pub mod scale_factor;
 pub mod selection;
 mod solver;
+pub mod trace;
 
 pub use bounds::Bounds;
 pub use cellular_automaton::CaRule;
@@ -53,6 +54,7 @@ pub use error::Error;
 pub use population::Solution;
 pub use scale_factor::FSchedule;
 pub use solver::{minimize, Cdeoloc};
+pub use trace::GenerationTrace;
 
 /// A function to minimise over a box.
 ///

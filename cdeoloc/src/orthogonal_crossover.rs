@@ -5,18 +5,46 @@
 //! from the mutant `V`. The `Q` rows of the array are `Q` trial vectors that together test every pair of
 //! factors in all four level combinations equally often.
 //!
+//! Which vector a level stands for is [`FirstLevel`]: the paper says its two levels stand for the mutant and the
+//! original individual "respectively", which with Taguchi's levels 1 and 2 makes the first level (our level 0, the
+//! whole of row 0) the mutant ([`FirstLevel::Mutant`]). An earlier reading took row 0 as the parent
+//! ([`FirstLevel::Parent`]); the pure mutant is then no row at all.
+//!
 //! What the solver does with the array (documented here because the paper leaves it open):
-//! - Row 0 of the array is all level 0, i.e. the parent itself, whose fitness is already known; it is not
-//!   evaluated again, but its value takes part in the factor analysis.
-//! - Rows `1..Q` are evaluated (`Q - 1` objective calls).
+//! - A row that is the parent itself (row 0 with [`FirstLevel::Parent`]) is not evaluated again; its known fitness
+//!   takes part in the factor analysis. Every other row is evaluated: `Q` calls a cell with the mutant first,
+//!   `Q - 1` with the parent first.
 //! - Factor analysis (Leung & Wang's orthogonal design) then predicts the best combination: for each factor,
 //!   the level whose rows have the smaller fitness sum. That combination is evaluated as one extra trial unless
-//!   it is row 0 or another row already evaluated. So a cell costs at most `Q` evaluations.
+//!   it is a row already tried or the parent.
 //! - The offspring `U` is the best evaluated trial (NaN worst, first on ties), then eq. (23) decides.
 
 use std::cmp::Ordering;
 
+use serde::{Deserialize, Serialize};
+
 use crate::selection::fitness_cmp;
+
+/// Which vector the array's first level (level 0; Taguchi's level 1, the whole of row 0) takes components from;
+/// the second level takes them from the other.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FirstLevel {
+    /// Level 0 is the mutant `V`, level 1 the parent `X`: the paper's "mutation individual or the original
+    /// individual, respectively". Row 0 is the pure mutant; no row is the parent (for `d >= 2`).
+    Mutant,
+    /// Level 0 is the parent `X`, level 1 the mutant `V`: row 0 is the parent, and the pure mutant is never tried.
+    #[default]
+    Parent,
+}
+
+impl FirstLevel {
+    /// Per factor, whether a trial with array levels `levels` takes the mutant's component.
+    pub fn takes_mutant(self, levels: &[bool]) -> Vec<bool> {
+        let flip = self == FirstLevel::Mutant;
+        levels.iter().map(|&level| level != flip).collect()
+    }
+}
 
 /// A two-level orthogonal array `L_Q(2^d)`, built from its construction rule, not tabulated.
 ///

@@ -6,15 +6,16 @@ use std::time::Instant;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::cellular_automaton::{ca_step, random_states, reseed_if_extinct};
+use crate::cellular_automaton::{ca_step, random_states, reseed_if_extinct, StateHistory};
 use crate::evaluation::Evaluator;
 use crate::grid::{pick_mutation_partners, Torus};
 use crate::mutation::{mutate, resample_out_of_bounds};
 use crate::opposition::opposition_init_with;
-use crate::orthogonal_crossover::{combine, factor_analysis, orthogonal_trial, OrthogonalArray};
+use crate::orthogonal_crossover::{combine, factor_analysis, OrthogonalArray};
 use crate::population::{Deadline, Population};
 use crate::scale_factor::scale_factor;
 use crate::selection::{best_index, fitness_cmp, greedy_select};
+use crate::trace::{diversity, GenerationTrace};
 use crate::{Bounds, CdeolocConfig, Error, Objective, Solution};
 
 /// A CDEOLOC optimiser whose population, fitness, live/dead grid and random stream persist between
@@ -31,6 +32,10 @@ pub struct Cdeoloc {
     rng: ChaCha8Rng,
     population: Population,
     alive: Vec<bool>,
+    /// The grids seen since the last seeding (with `reseed_on_cycle`).
+    history: StateHistory,
+    /// `Some` while tracing: one record per generation since tracing was switched on.
+    trace: Option<Vec<GenerationTrace>>,
 }
 
 /// One live cell's share of a generation, drawn before any evaluation.
@@ -49,8 +54,21 @@ impl Cdeoloc {
             rng: ChaCha8Rng::seed_from_u64(config.seed),
             population: Population::default(),
             alive: Vec::new(),
+            history: StateHistory::default(),
+            trace: None,
             config,
         })
+    }
+
+    /// Switches the per-generation trace on (records start empty) or off (records are dropped). Tracing changes
+    /// no result: it only reads what each generation did.
+    pub fn set_tracing(&mut self, on: bool) {
+        self.trace = on.then(Vec::new);
+    }
+
+    /// The generations recorded since tracing was switched on (empty when it is off).
+    pub fn trace(&self) -> &[GenerationTrace] {
+        self.trace.as_deref().unwrap_or_default()
     }
 
     /// The settings in use.
@@ -96,6 +114,8 @@ impl Cdeoloc {
             self.population = Population { members, fitness };
             // Step aiii: random live states once the population exists.
             self.alive = random_states(&self.torus, &mut self.rng);
+            self.history.clear();
+            self.history.revisits(&self.alive);
         } else {
             self.population.refit_into_bounds(bounds, &mut self.rng);
             self.population.reevaluate(&mut evaluator);
@@ -118,7 +138,11 @@ impl Cdeoloc {
         evaluator: &mut Evaluator<'_, O>,
         bounds: &Bounds,
     ) {
-        reseed_if_extinct(&self.torus, &mut self.alive, &mut self.rng);
+        let reseeded = reseed_if_extinct(&self.torus, &mut self.alive, &mut self.rng);
+        if reseeded {
+            self.history.clear();
+            self.history.revisits(&self.alive);
+        }
         let f = scale_factor(
             self.config.f_schedule,
             self.config.f0,
@@ -126,49 +150,84 @@ impl Cdeoloc {
             self.config.generations,
         );
         let members = &self.population.members;
+        let used_before = evaluator.used();
 
         // All randomness first, in cell order, so that evaluation order cannot change the stream.
         let mut plans = Vec::new();
+        let mut resampled = 0;
         for cell in (0..self.torus.cells()).filter(|&c| self.alive[c]) {
             let [r1, r2, r3] = pick_mutation_partners(&self.torus, cell, &mut self.rng);
             let mut mutant = mutate(&members[r1], &members[r2], &members[r3], f);
-            resample_out_of_bounds(&mut mutant, bounds, &mut self.rng);
+            resampled += resample_out_of_bounds(&mut mutant, bounds, &mut self.rng);
             plans.push(CellPlan { cell, mutant });
         }
-        // Rows 1..Q of every live cell, in cell order, cut where the budget ends.
-        let rows_per_cell = self.array.rows() - 1;
+        // Every row of every live cell that is not the parent itself, in cell order, cut where the budget ends.
+        let q = self.array.rows();
+        let masks: Vec<Vec<bool>> = (0..q)
+            .map(|row| self.config.first_level.takes_mutant(&self.array.row(row)))
+            .collect();
+        let is_parent = |mask: &[bool]| !mask.contains(&true);
         let budget_left = evaluator.remaining() as usize;
+        let mut owners = Vec::new();
         let trials: Vec<Vec<f64>> = plans
             .iter()
-            .flat_map(|plan| (1..self.array.rows()).map(move |row| (plan, row)))
+            .enumerate()
+            .flat_map(|(k, plan)| {
+                masks
+                    .iter()
+                    .enumerate()
+                    .map(move |(row, mask)| (k, plan, row, mask))
+            })
+            .filter(|(_, _, _, mask)| !is_parent(mask))
             .take(budget_left)
-            .map(|(plan, row)| {
-                orthogonal_trial(&self.array, row, &members[plan.cell], &plan.mutant)
+            .map(|(k, plan, row, mask)| {
+                owners.push((k, row));
+                combine(&members[plan.cell], &plan.mutant, mask)
             })
             .collect();
-        let row_fitness = evaluator.evaluate(&trials);
+        let trial_fitness = evaluator.evaluate(&trials);
+        let row_evaluations = evaluator.used() - used_before;
+        // experiments[k][row]: the fitness of cell k's row, the parent's where the row is the parent, None where the
+        // budget ended first.
+        let mut experiments: Vec<Vec<Option<f64>>> = plans
+            .iter()
+            .map(|plan| {
+                masks
+                    .iter()
+                    .map(|mask| is_parent(mask).then(|| self.population.fitness[plan.cell]))
+                    .collect()
+            })
+            .collect();
+        // The offspring candidates of each cell: (trial index, fitness), rows in order.
+        let mut candidates: Vec<Vec<(usize, f64)>> = vec![Vec::new(); plans.len()];
+        for (t, (&(k, row), &value)) in owners.iter().zip(&trial_fitness).enumerate() {
+            experiments[k][row] = Some(value);
+            candidates[k].push((t, value));
+        }
 
         // Factor analysis for every cell whose rows were all evaluated: one predicted trial each, unless the
-        // prediction is a row already tried (the parent included).
+        // prediction is a row already tried or the parent.
         let mut predicted_owner = Vec::new();
         let mut predicted_points = Vec::new();
+        let mut predictions_skipped = 0;
         if self.config.factor_analysis {
             for (k, plan) in plans.iter().enumerate() {
-                let Some(values) = row_fitness.get(k * rows_per_cell..(k + 1) * rows_per_cell)
+                let Some(values) = experiments[k].iter().copied().collect::<Option<Vec<f64>>>()
                 else {
                     break;
                 };
-                let mut experiments = Vec::with_capacity(self.array.rows());
-                experiments.push(self.population.fitness[plan.cell]);
-                experiments.extend_from_slice(values);
-                let levels = factor_analysis(&self.array, &experiments);
-                if self.array.row_index(&levels).is_none() {
+                let levels = factor_analysis(&self.array, &values);
+                let mask = self.config.first_level.takes_mutant(&levels);
+                if self.array.row_index(&levels).is_none() && !is_parent(&mask) {
                     predicted_owner.push(k);
-                    predicted_points.push(combine(&members[plan.cell], &plan.mutant, &levels));
+                    predicted_points.push(combine(&members[plan.cell], &plan.mutant, &mask));
+                } else {
+                    predictions_skipped += 1;
                 }
             }
         }
         let predicted_fitness = evaluator.evaluate(&predicted_points);
+        let prediction_evaluations = evaluator.used() - used_before - row_evaluations;
         let mut prediction: Vec<Option<(Vec<f64>, f64)>> = vec![None; plans.len()];
         for ((k, x), f_x) in predicted_owner
             .into_iter()
@@ -181,30 +240,67 @@ impl Cdeoloc {
         // Offspring U of each cell: its best evaluated trial (rows first, then the prediction, first on ties);
         // then eq. (23) against the parent.
         let mut winners = Vec::new();
-        for ((k, plan), predicted) in plans.iter().enumerate().zip(prediction) {
-            let start = k * rows_per_cell;
-            let Some(values) = row_fitness.get(start..row_fitness.len().min(start + rows_per_cell))
-            else {
+        for ((plan, cell_candidates), predicted) in plans.iter().zip(&candidates).zip(prediction) {
+            let values: Vec<f64> = cell_candidates.iter().map(|&(_, value)| value).collect();
+            let Some(r) = best_index(&values) else {
                 break;
             };
-            let Some(r) = best_index(values) else {
-                break;
-            };
-            let (u, f_u) = match predicted {
-                Some((x, f_x)) if fitness_cmp(f_x, values[r]) == Ordering::Less => (x, f_x),
-                _ => (trials[start + r].clone(), values[r]),
+            let (t, best_row) = cell_candidates[r];
+            let (u, f_u, from_prediction) = match predicted {
+                Some((x, f_x)) if fitness_cmp(f_x, best_row) == Ordering::Less => (x, f_x, true),
+                _ => (trials[t].clone(), best_row, false),
             };
             if greedy_select(f_u, self.population.fitness[plan.cell]) {
-                winners.push((plan.cell, u, f_u));
+                winners.push((plan.cell, u, f_u, from_prediction));
             }
         }
-        for (cell, u, f_u) in winners {
+        let mut record = self.trace.is_some().then(|| GenerationTrace {
+            generation: g,
+            f,
+            alive: self.alive.clone(),
+            reseeded,
+            cycle_reseeded: false,
+            row_evaluations,
+            prediction_evaluations,
+            predictions_skipped,
+            resampled_components: u32::try_from(resampled).unwrap_or(u32::MAX),
+            replaced_by_row: 0,
+            replaced_by_prediction: 0,
+            strict_improvements: 0,
+            best_fitness: f64::NAN,
+            diversity: 0.0,
+        });
+        for (cell, u, f_u, from_prediction) in winners {
+            if let Some(record) = record.as_mut() {
+                if from_prediction {
+                    record.replaced_by_prediction += 1;
+                } else {
+                    record.replaced_by_row += 1;
+                }
+                if fitness_cmp(f_u, self.population.fitness[cell]) == Ordering::Less {
+                    record.strict_improvements += 1;
+                }
+            }
             self.population.members[cell] = u;
             self.population.fitness[cell] = f_u;
         }
-
         // Step c: the automaton decides which cells evolve next generation.
-        self.alive = ca_step(&self.torus, self.config.ca_rule, &self.alive);
+        let alive_now = std::mem::take(&mut self.alive);
+        self.alive = ca_step(&self.torus, self.config.ca_rule, &alive_now);
+        let cycle_reseeded = self.config.reseed_on_cycle && self.history.revisits(&self.alive);
+        if cycle_reseeded {
+            self.alive = random_states(&self.torus, &mut self.rng);
+            self.history.clear();
+            self.history.revisits(&self.alive);
+        }
+
+        if let (Some(mut record), Some(trace)) = (record, self.trace.as_mut()) {
+            record.cycle_reseeded = cycle_reseeded;
+            record.best_fitness = best_index(&self.population.fitness)
+                .map_or(f64::NAN, |b| self.population.fitness[b]);
+            record.diversity = diversity(&self.population.members, bounds);
+            trace.push(record);
+        }
     }
 }
 

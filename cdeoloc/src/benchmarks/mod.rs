@@ -1,145 +1,18 @@
-//! Standard test functions and a seeded benchmark runner, to compare CDEOLOC with DE away from the plant.
-//!
-//! Definitions and search boxes follow M. Molga and C. Smutnicki, "Test functions for optimization needs" (2005),
-//! and M. Jamil and X.-S. Yang, "A literature survey of benchmark functions for global optimization problems",
-//! Int. J. Math. Modelling and Numerical Optimisation 4(2), 2013. Every function here has global minimum 0.
+//! A suite of standard test functions, separable and rotated ([`BenchFunction`], [`Problem`]), and a seeded
+//! benchmark runner, to compare CDEOLOC with DE away from the plant.
+
+mod functions;
+pub mod transform;
+
+pub use functions::{
+    ackley, bent_cigar, ellipsoid, griewank, rastrigin, rosenbrock, schwefel_1_2, sphere,
+    BenchFunction, Problem,
+};
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::f64::consts::{E, PI};
 
-use crate::{de, solver, Bounds, CdeolocConfig, DeConfig, Error, Objective};
-
-/// Sphere (De Jong's function 1): `sum x_i^2`, searched on `[-5.12, 5.12]^d`; minimum 0 at the origin
-/// (Molga & Smutnicki 2.1; Jamil & Yang f137).
-pub fn sphere(x: &[f64]) -> f64 {
-    x.iter().map(|v| v * v).sum()
-}
-
-/// Rosenbrock's valley (De Jong's function 2): `sum_{i<d} 100 (x_{i+1} - x_i^2)^2 + (1 - x_i)^2`, searched on
-/// `[-2.048, 2.048]^d`; minimum 0 at `(1, ..., 1)` (Molga & Smutnicki 2.4; Jamil & Yang f105). For `d = 1` the
-/// sum is empty and the function is `(1 - x)^2`, so the one-dimensional case still has its minimum at 1.
-pub fn rosenbrock(x: &[f64]) -> f64 {
-    if x.len() == 1 {
-        return (1.0 - x[0]).powi(2);
-    }
-    x.windows(2)
-        .map(|w| 100.0 * (w[1] - w[0] * w[0]).powi(2) + (1.0 - w[0]).powi(2))
-        .sum()
-}
-
-/// Rastrigin: `10 d + sum (x_i^2 - 10 cos(2 pi x_i))`, searched on `[-5.12, 5.12]^d`; minimum 0 at the origin
-/// (Molga & Smutnicki 2.5; Jamil & Yang, Rastrigin).
-pub fn rastrigin(x: &[f64]) -> f64 {
-    // Written as sum (x^2 + 10 (1 - cos 2 pi x)) so that the origin gives exactly 0.
-    x.iter()
-        .map(|v| v * v + 10.0 * (1.0 - (2.0 * PI * v).cos()))
-        .sum()
-}
-
-/// Ackley: `-20 exp(-0.2 sqrt(sum x_i^2 / d)) - exp(sum cos(2 pi x_i) / d) + 20 + e`, searched on
-/// `[-32.768, 32.768]^d`; minimum 0 at the origin (Molga & Smutnicki 2.9; Jamil & Yang f1).
-pub fn ackley(x: &[f64]) -> f64 {
-    let d = x.len() as f64;
-    let radius = (x.iter().map(|v| v * v).sum::<f64>() / d).sqrt();
-    let mean_cos = x.iter().map(|v| (2.0 * PI * v).cos()).sum::<f64>() / d;
-    // Same function, rearranged with expm1 so that the origin gives exactly 0 rather than a rounding residue.
-    -20.0 * (-0.2 * radius).exp_m1() - E * (mean_cos - 1.0).exp_m1()
-}
-
-/// Griewank: `sum x_i^2 / 4000 - prod cos(x_i / sqrt(i)) + 1` (`i` from 1), searched on `[-600, 600]^d`;
-/// minimum 0 at the origin (Molga & Smutnicki 2.7; Jamil & Yang f59).
-pub fn griewank(x: &[f64]) -> f64 {
-    let sum = x.iter().map(|v| v * v).sum::<f64>() / 4000.0;
-    let product: f64 = x
-        .iter()
-        .enumerate()
-        .map(|(i, v)| (v / ((i + 1) as f64).sqrt()).cos())
-        .product();
-    sum - product + 1.0
-}
-
-/// One of the standard test functions.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum BenchFunction {
-    /// [`sphere`] on `[-5.12, 5.12]^d`.
-    Sphere,
-    /// [`rosenbrock`] on `[-2.048, 2.048]^d`.
-    Rosenbrock,
-    /// [`rastrigin`] on `[-5.12, 5.12]^d`.
-    Rastrigin,
-    /// [`ackley`] on `[-32.768, 32.768]^d`.
-    Ackley,
-    /// [`griewank`] on `[-600, 600]^d`.
-    Griewank,
-}
-
-impl BenchFunction {
-    /// Every function, in the order above.
-    pub const ALL: [BenchFunction; 5] = [
-        BenchFunction::Sphere,
-        BenchFunction::Rosenbrock,
-        BenchFunction::Rastrigin,
-        BenchFunction::Ackley,
-        BenchFunction::Griewank,
-    ];
-
-    /// The function's value at `x`.
-    pub fn evaluate(self, x: &[f64]) -> f64 {
-        match self {
-            BenchFunction::Sphere => sphere(x),
-            BenchFunction::Rosenbrock => rosenbrock(x),
-            BenchFunction::Rastrigin => rastrigin(x),
-            BenchFunction::Ackley => ackley(x),
-            BenchFunction::Griewank => griewank(x),
-        }
-    }
-
-    /// The per-dimension search interval `(lo, hi)`.
-    pub fn interval(self) -> (f64, f64) {
-        match self {
-            BenchFunction::Sphere | BenchFunction::Rastrigin => (-5.12, 5.12),
-            BenchFunction::Rosenbrock => (-2.048, 2.048),
-            BenchFunction::Ackley => (-32.768, 32.768),
-            BenchFunction::Griewank => (-600.0, 600.0),
-        }
-    }
-
-    /// The search box in `dim` dimensions.
-    pub fn bounds(self, dim: usize) -> Result<Bounds, Error> {
-        if dim == 0 {
-            return Err(Error::ZeroDimension);
-        }
-        let (lo, hi) = self.interval();
-        Bounds::uniform(dim, lo, hi)
-    }
-
-    /// The global minimiser in `dim` dimensions (value 0).
-    pub fn optimum(self, dim: usize) -> Vec<f64> {
-        match self {
-            BenchFunction::Rosenbrock => vec![1.0; dim],
-            _ => vec![0.0; dim],
-        }
-    }
-
-    /// Lower-case name, as serialised.
-    pub fn name(self) -> &'static str {
-        match self {
-            BenchFunction::Sphere => "sphere",
-            BenchFunction::Rosenbrock => "rosenbrock",
-            BenchFunction::Rastrigin => "rastrigin",
-            BenchFunction::Ackley => "ackley",
-            BenchFunction::Griewank => "griewank",
-        }
-    }
-}
-
-impl Objective for BenchFunction {
-    fn evaluate(&self, x: &[f64]) -> f64 {
-        BenchFunction::evaluate(*self, x)
-    }
-}
+use crate::{de, solver, CdeolocConfig, DeConfig, Error};
 
 /// Which optimiser a benchmark runs, with its benchmark settings chosen by [`Algorithm::benchmark_config`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -327,7 +200,8 @@ pub fn run_benchmark_with(
     if seeds == 0 {
         return Err(Error::ZeroSeeds);
     }
-    let bounds = function.bounds(dim)?;
+    let problem = function.problem(dim)?;
+    let bounds = problem.bounds();
     match config {
         AlgorithmConfig::Cdeoloc(c) => c.validate()?,
         AlgorithmConfig::De(c) => c.validate()?,
@@ -336,8 +210,8 @@ pub fn run_benchmark_with(
         .into_par_iter()
         .map(|seed| {
             let solution = match config.with_seed(u64::from(seed)) {
-                AlgorithmConfig::Cdeoloc(c) => solver::minimize(&function, &bounds, &c),
-                AlgorithmConfig::De(c) => de::minimize(&function, &bounds, &c),
+                AlgorithmConfig::Cdeoloc(c) => solver::minimize(&problem, bounds, &c),
+                AlgorithmConfig::De(c) => de::minimize(&problem, bounds, &c),
             };
             // Settings and bounds were validated above, so every run succeeds.
             solution.map_or((f64::NAN, 0), |s| (s.fitness, s.evaluations))
@@ -365,61 +239,6 @@ pub fn run_benchmark_with(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::SeedableRng;
-    use rand_chacha::ChaCha8Rng;
-
-    #[test]
-    fn every_function_is_zero_at_its_optimum() {
-        for function in BenchFunction::ALL {
-            for dim in [1, 2, 5, 10, 30] {
-                let value = function.evaluate(&function.optimum(dim));
-                assert_eq!(value, 0.0, "{function:?} d {dim}");
-                assert!(function
-                    .bounds(dim)
-                    .unwrap()
-                    .contains(&function.optimum(dim)));
-            }
-        }
-    }
-
-    #[test]
-    fn every_function_is_positive_away_from_its_optimum() {
-        let mut rng = ChaCha8Rng::seed_from_u64(12);
-        for function in BenchFunction::ALL {
-            for dim in [1, 2, 10] {
-                let bounds = function.bounds(dim).unwrap();
-                for _ in 0..2000 {
-                    let x = bounds.sample_point(&mut rng);
-                    assert!(function.evaluate(&x) > 0.0, "{function:?} at {x:?}");
-                }
-                // Small steps off the optimum along each axis, both directions.
-                for j in 0..dim {
-                    for step in [1e-3, -1e-3, 0.5, -0.5] {
-                        let mut x = function.optimum(dim);
-                        x[j] += step;
-                        assert!(
-                            function.evaluate(&x) > 0.0,
-                            "{function:?} step {step} axis {j}"
-                        );
-                    }
-                }
-            }
-        }
-    }
-
-    #[test]
-    fn functions_match_hand_computed_values() {
-        assert_eq!(sphere(&[1.0, 2.0, 3.0]), 14.0);
-        // Rosenbrock at the origin: (1 - 0)^2 per term.
-        assert_eq!(rosenbrock(&[0.0, 0.0, 0.0]), 2.0);
-        assert_eq!(rosenbrock(&[1.0, 2.0]), 100.0);
-        // Rastrigin at integers: the cosine term vanishes, leaving sum x^2.
-        assert!((rastrigin(&[1.0, -2.0]) - 5.0).abs() < 1e-12);
-        // Ackley at x = (1, 1): -20 e^-0.2 - e^1 + 20 + e = 20 (1 - e^-0.2).
-        assert!((ackley(&[1.0, 1.0]) - 20.0 * (1.0 - (-0.2f64).exp())).abs() < 1e-12);
-        // Griewank at (pi, 0): pi^2/4000 - cos(pi) cos(0) + 1 = pi^2/4000 + 2.
-        assert!((griewank(&[PI, 0.0]) - (PI * PI / 4000.0 + 2.0)).abs() < 1e-12);
-    }
 
     #[test]
     fn quantiles_follow_type_7() {
