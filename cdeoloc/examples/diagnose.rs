@@ -27,6 +27,7 @@ struct RunSummary {
     prediction_share: f64,
     row_success: f64,
     prediction_success: f64,
+    pure_mutant_share: f64,
     skipped_predictions: f64,
     f_first: f64,
     f_mid: f64,
@@ -50,6 +51,10 @@ fn summarise(trace: &[GenerationTrace], config: &CdeolocConfig, solution: &Solut
     let prediction_wins: f64 = trace
         .iter()
         .map(|t| f64::from(t.replaced_by_prediction))
+        .sum();
+    let pure_mutant_wins: f64 = trace
+        .iter()
+        .map(|t| f64::from(t.replaced_by_pure_mutant))
         .sum();
     let live: f64 = trace
         .iter()
@@ -104,6 +109,7 @@ fn summarise(trace: &[GenerationTrace], config: &CdeolocConfig, solution: &Solut
         prediction_share: predictions / budget,
         row_success: row_wins / rows.max(1.0),
         prediction_success: prediction_wins / predictions.max(1.0),
+        pure_mutant_share: pure_mutant_wins / (row_wins + prediction_wins).max(1.0),
         skipped_predictions: trace.iter().map(|t| f64::from(t.predictions_skipped)).sum(),
         f_first: trace.first().map_or(f64::NAN, |t| t.f),
         f_mid: trace.get(generations / 2).map_or(f64::NAN, |t| t.f),
@@ -187,9 +193,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         m(|r| r.unspent_share)
     );
     println!(
-        "replacements per evaluation: rows {:.4}, predictions {:.4}",
+        "replacements per evaluation: rows {:.4}, predictions {:.4}; share of replacements by the pure mutant {:.3}",
         m(|r| r.row_success),
-        m(|r| r.prediction_success)
+        m(|r| r.prediction_success),
+        m(|r| r.pure_mutant_share)
     );
     println!(
         "F: first {:.3}, middle {:.3}, last {:.3}",

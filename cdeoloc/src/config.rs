@@ -15,7 +15,8 @@ pub const MAX_NP: usize = 64;
 /// - `np = 4` (`NP = 16`): the smallest grid whose C9 neighbourhoods are not the whole population (at `np = 3`
 ///   every cell neighbours every other), so the cellular structure still slows takeover by the best member;
 /// - `generations = 5`: with the population warm-started, a few generations per step track a slowly moving
-///   optimum; for `d = 3` (`Q = 4`) and about half the cells alive that is about 16 + 5 x 8 x 4 = 176 calls;
+///   optimum; for `d = 3` (`Q = 4` rows and up to one prediction) and about half the cells alive that is about
+///   16 + 5 x 8 x 5 = 216 calls;
 /// - `eval_budget = 400`: a hard cap on objective calls per `solve`, so that a larger `d` (`Q` grows with `d`)
 ///   cannot overrun the period;
 /// - `f0 = 0.3` with the adaptive schedule: `F = F0 2^lambda` runs from 2-2.3 `F0` in a call's first generation
@@ -23,7 +24,16 @@ pub const MAX_NP: usize = 64;
 ///   larger early (explore) and smaller late (refine);
 /// - `ca_rule = Rule3` (S2468/B1357): on a 4 x 4 torus it keeps a changing, roughly half-live grid, where
 ///   S23/B3 mostly freezes into still lifes or dies (see the crate's `bench_table` example for the comparison);
+/// - `first_level = Mutant`: the orthogonal array's first level takes the mutant's components, as the paper's
+///   "respectively" says, so that the pure mutant is one of the trials; `Parent`, the earlier reading, never tries
+///   it, and lost to DE on non-separable functions (issue 11; `docs/optimizer.md`);
 /// - `factor_analysis = true`: one extra, predicted-best trial per cell (see [`crate::orthogonal_crossover`]);
+/// - `reseed_on_cycle = false`: every rule falls into a cycle within a few generations on these small grids, and
+///   the cells dead throughout it never evolve again (2 of 25 on a 5 x 5 torus in the median run). Re-seeding the
+///   grid when it repeats a state lets every cell evolve and converges much faster on most static benchmarks, but
+///   the population then collapses and can no longer follow a moving optimum: the frozen cells' old members were
+///   the diversity that online use lives on. With it on, the closed-loop joint-rate RMS went from 0.010 to 0.035
+///   of fixed stiffness, so it is off by default (`docs/optimizer.md`);
 /// - `time_budget_us = None`: a wall-clock limit breaks bit-for-bit determinism, so it is opt-in;
 /// - `parallel = false`: with 16 cells and a microsecond objective, rayon's hand-off costs more than it saves.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -46,7 +56,7 @@ pub struct CdeolocConfig {
     pub factor_analysis: bool,
     /// Whether the live/dead grid is re-seeded at random when it comes back to a state it had since it was last
     /// seeded (a cycle, in which the cells dead throughout would never evolve again); `false` re-seeds only a grid
-    /// that died out.
+    /// that died out (see [`CdeolocConfig`]'s notes on the defaults).
     pub reseed_on_cycle: bool,
     /// Seed of the `ChaCha8Rng` that drives every random draw.
     pub seed: u64,
@@ -66,7 +76,7 @@ impl Default for CdeolocConfig {
             f0: 0.3,
             f_schedule: FSchedule::Adaptive,
             ca_rule: CaRule::Rule3,
-            first_level: FirstLevel::Parent,
+            first_level: FirstLevel::Mutant,
             factor_analysis: true,
             reseed_on_cycle: false,
             seed: 0,

@@ -32,9 +32,9 @@ use crate::selection::fitness_cmp;
 pub enum FirstLevel {
     /// Level 0 is the mutant `V`, level 1 the parent `X`: the paper's "mutation individual or the original
     /// individual, respectively". Row 0 is the pure mutant; no row is the parent (for `d >= 2`).
+    #[default]
     Mutant,
     /// Level 0 is the parent `X`, level 1 the mutant `V`: row 0 is the parent, and the pure mutant is never tried.
-    #[default]
     Parent,
 }
 

@@ -251,7 +251,8 @@ impl Cdeoloc {
                 _ => (trials[t].clone(), best_row, false),
             };
             if greedy_select(f_u, self.population.fitness[plan.cell]) {
-                winners.push((plan.cell, u, f_u, from_prediction));
+                let pure_mutant = u == plan.mutant;
+                winners.push((plan.cell, u, f_u, from_prediction, pure_mutant));
             }
         }
         let mut record = self.trace.is_some().then(|| GenerationTrace {
@@ -266,12 +267,14 @@ impl Cdeoloc {
             resampled_components: u32::try_from(resampled).unwrap_or(u32::MAX),
             replaced_by_row: 0,
             replaced_by_prediction: 0,
+            replaced_by_pure_mutant: 0,
             strict_improvements: 0,
             best_fitness: f64::NAN,
             diversity: 0.0,
         });
-        for (cell, u, f_u, from_prediction) in winners {
+        for (cell, u, f_u, from_prediction, pure_mutant) in winners {
             if let Some(record) = record.as_mut() {
+                record.replaced_by_pure_mutant += u32::from(pure_mutant);
                 if from_prediction {
                     record.replaced_by_prediction += 1;
                 } else {

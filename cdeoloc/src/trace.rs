@@ -33,6 +33,8 @@ pub struct GenerationTrace {
     pub replaced_by_row: u32,
     /// Cells whose offspring replaced the parent, with the offspring the factor-analysis prediction.
     pub replaced_by_prediction: u32,
+    /// Replacing offspring that were the pure mutant `V` (every component from the mutant), row or prediction.
+    pub replaced_by_pure_mutant: u32,
     /// Cells whose replacing offspring was strictly better than the parent (the others tied).
     pub strict_improvements: u32,
     /// Best fitness in the population after the generation.

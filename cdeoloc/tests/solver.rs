@@ -402,8 +402,9 @@ fn first_call_initialises_by_opposition_and_later_calls_reevaluate() {
     }
     assert_eq!(second.fitness.to_bits(), moved(&second.best).to_bits());
     assert_eq!(second.evaluations, objective.calls());
-    // 16 re-evaluations, then at most Q = 4 per cell and generation; no second initialisation (32).
-    assert!(second.evaluations >= 16 + 3 && second.evaluations <= 16 + 3 * 16 * 4);
+    // 16 re-evaluations, then at most Q = 4 rows and one prediction per cell and generation; no second
+    // initialisation (32).
+    assert!(second.evaluations >= 16 + 3 && second.evaluations <= 16 + 3 * 16 * 5);
 }
 
 #[test]
@@ -424,8 +425,8 @@ fn only_live_cells_evolve() {
         let live = alive.iter().filter(|&&a| a).count() as u32;
         let solution = solver.solve(&objective, &bounds);
         if live > 0 {
-            // 16 re-evaluations, then Q - 1 = 3 rows per live cell (factor analysis off).
-            assert_eq!(solution.evaluations, 16 + 3 * live, "seed {seed}");
+            // 16 re-evaluations, then Q = 4 rows per live cell, the pure mutant first (factor analysis off).
+            assert_eq!(solution.evaluations, 16 + 4 * live, "seed {seed}");
             for (cell, is_alive) in alive.iter().enumerate() {
                 if !is_alive {
                     assert_eq!(

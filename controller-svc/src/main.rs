@@ -3,7 +3,7 @@
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use controller::bench_cli::{self, AlgorithmArg, BenchRequest, FunctionArg};
+use controller::bench_cli::{self, AlgorithmArg, BenchRequest};
 use controller::service;
 
 #[derive(Parser)]
@@ -61,24 +61,36 @@ enum Command {
         #[arg(long, default_value_t = 128)]
         reply_bytes: usize,
     },
-    /// Benchmark CDEOLOC against DE/rand/1/bin on a standard test function.
+    /// Benchmark CDEOLOC against DE/rand/1/bin on a function of the test suite (or print the suite's
+    /// definitions: --suite, --points).
     OptimizeBench {
-        #[arg(long, value_enum)]
-        function: FunctionArg,
-        #[arg(long)]
-        dim: usize,
+        /// Test function (see --suite)
+        #[arg(long, value_parser = bench_cli::parse_function, required_unless_present = "suite")]
+        function: Option<cdeoloc::benchmarks::BenchFunction>,
+        #[arg(long, required_unless_present = "suite")]
+        dim: Option<usize>,
         /// Objective evaluations per run.
-        #[arg(long)]
+        #[arg(long, default_value_t = 20_000)]
         evals: u32,
         /// Number of seeds (runs) per algorithm.
-        #[arg(long)]
+        #[arg(long, default_value_t = 11)]
         seeds: u32,
         /// Run one algorithm only (default: both).
         #[arg(long, value_enum)]
         algorithm: Option<AlgorithmArg>,
+        /// A JSON object of CDEOLOC settings that replace the benchmark's, e.g. '{"first_level": "parent"}'.
+        #[arg(long, value_name = "JSON")]
+        cdeoloc: Option<String>,
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
+        /// Instead of benchmarking, print (JSON) the function's definition and its values at the points of
+        /// FILE (a JSON list of points).
+        #[arg(long, value_name = "FILE", conflicts_with_all = ["algorithm", "cdeoloc"])]
+        points: Option<std::path::PathBuf>,
+        /// Instead of benchmarking, list (JSON) the suite's functions.
+        #[arg(long, conflicts_with_all = ["function", "dim", "points"])]
+        suite: bool,
     },
 }
 
@@ -143,17 +155,34 @@ fn main() -> anyhow::Result<()> {
         evals,
         seeds,
         algorithm,
+        cdeoloc,
         json,
+        points,
+        suite,
     }) = cli.command
     else {
         return serve(&cli);
     };
+    if suite {
+        println!("{}", serde_json::to_string_pretty(&bench_cli::suite())?);
+        return Ok(());
+    }
+    let (Some(function), Some(dim)) = (function, dim) else {
+        anyhow::bail!("optimize-bench needs --function and --dim");
+    };
+    if let Some(path) = points {
+        let points = bench_cli::read_points(&path, dim)?;
+        let definition = bench_cli::define(function, dim, points)?;
+        println!("{}", serde_json::to_string(&definition)?);
+        return Ok(());
+    }
     let request = BenchRequest {
         function,
         dim,
         evals,
         seeds,
         algorithm,
+        cdeoloc_overrides: cdeoloc,
     };
     let output = bench_cli::run(&request).context("optimize-bench")?;
     if json {

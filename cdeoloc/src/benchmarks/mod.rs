@@ -34,9 +34,11 @@ pub enum AlgorithmConfig {
     De(DeConfig),
 }
 
-/// Share of cells assumed alive when sizing `Gmax` for a budget. S2468/B1357 on a 5 x 5 torus keeps 40-55 % alive
-/// (measured over seeds); the lower figure, with `Q - 1` calls per live cell, over-estimates `Gmax` a little, so
-/// that the budget, not `Gmax`, ends a benchmark run.
+/// Share of cells assumed alive when sizing `Gmax` for a budget. S2468/B1357 on a 5 x 5 torus keeps 45-50 % alive
+/// (the `diagnose` example's "live share"); the lower figure, with `Q - 1` calls per live cell (a cell costs `Q` rows
+/// and up to one prediction), over-estimates `Gmax`, so that the budget, not `Gmax`, ends a benchmark run. `F` then
+/// ends the run at about 1.1-1.2 `F0` rather than `F0`; sizing `Gmax` to the generations actually run was worse on
+/// Rosenbrock (`docs/optimizer.md`, "The F schedule").
 const ASSUMED_LIVE_FRACTION: f64 = 0.35;
 
 impl Algorithm {
