@@ -106,15 +106,16 @@ def test_factor_analysis_still_solves_separable_rastrigin_where_de_and_scipy_do_
 
 
 @pytest.mark.parametrize("dim", DIMS)
-def test_the_fixes_still_help_on_non_separable_rosenbrock(dim):
-    m = reduced("rosenbrock", dim)
-    assert m["cdeoloc"] < m["before"], m
-
-
-@pytest.mark.parametrize("dim", DIMS)
-def test_rotated_ellipsoid_is_where_cdeoloc_still_loses(dim):
-    # The orthogonal crossover's cost on a rotated, ill-conditioned function (docs/optimizer.md): if CDEOLOC ever
-    # stops losing here, the page and the README are out of date.
+def test_the_pure_mutant_still_pays_on_a_rotated_function(dim):
+    # first_level = parent (before issue 11) never tries the full mutant, the one trial that is not confined to a
+    # coordinate subspace; on the rotated ellipsoid it ends about 3 times worse at this budget.
     m = reduced("rotated_ellipsoid", dim)
-    assert m["cdeoloc"] > m["scipy"], m
-    assert m["cdeoloc"] < m["before"], m
+    assert m["cdeoloc"] < 0.5 * m["before"], m
+
+
+@pytest.mark.parametrize("dim, factor", ((10, 2.0), (30, 1.0)))
+def test_non_separable_rosenbrock_stays_in_range_of_de_and_scipy(dim, factor):
+    # In 10-D SciPy's best1bin is ahead at this budget; in 30-D CDEOLOC is ahead of both (docs/optimizer.md has the
+    # full runs). A CDEOLOC that loses the valley again fails here.
+    m = reduced("rosenbrock", dim)
+    assert m["cdeoloc"] < factor * min(m["de"], m["scipy"]), m
