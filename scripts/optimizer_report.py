@@ -185,8 +185,9 @@ def main():
         "suites allow 10,000 d; SciPy's Python loop makes that an hour or two here.)\n"
         "- CDEOLOC: `Algorithm::benchmark_config`, i.e. the crate's default settings (F0 = 0.3 with the adaptive "
         "schedule, rule 3, orthogonal crossover with factor analysis, opposition-based initialisation) on a 5 x 5 "
-        "torus (NP = 25), Gmax sized so that the budget ends the run. \"CDEOLOC before\" is the same with "
-        f"`{BEFORE}`, i.e. as it was before issue 11 (see the investigation below).\n"
+        "torus (NP = 25), Gmax sized so that the budget ends the run. \"CDEOLOC + reseed\" is the same with "
+        f"`{RESEED}` (off by default, see below), \"CDEOLOC before\" with `{BEFORE}`, i.e. as it was before "
+        "issue 11 (see the investigation below).\n"
         "- DE/rand/1/bin: our baseline, NP = 10 d, F = 0.5, CR = 0.9.\n"
         f"- SciPy: `scipy.optimize.differential_evolution(strategy='best1bin', polish=False, popsize={POPSIZE}, "
         "maxiter=199, tol=0, atol=0)`, other settings default (mutation dithered in [0.5, 1), recombination 0.7, "
@@ -235,7 +236,7 @@ def main():
         "The automaton is deterministic and the torus small, so from any start it falls into a cycle within a few "
         "generations, and the cells dead throughout the cycle never evolve again. Their members stay as "
         "opposition-based initialisation left them, far from the rest, and their live neighbours keep drawing them "
-        "as mutation partners, so that part of every generation's mutants are long, useless jumps. 200 random "
+        "as mutation partners (the \"cells never alive\" and \"longest dead streak\" of the runs below). 200 random "
         "starts per rule and grid (computed by this script, independently of the Rust code, whose test "
         "`every_rule_cycles_within_a_few_generations_and_leaves_cells_dead_throughout` checks the same):\n")
     out.append("| grid | rule | longest transient | longest period | mean cells dead through the cycle |")
@@ -279,7 +280,7 @@ def main():
         "F = F0 2^lambda with lambda = exp(1 - Gmax / (Gmax + 1 - G)) falls from 2 F0 towards F0. The benchmark "
         "sizes Gmax for 35 % live cells, more generations than the budget affords at the live share measured (the \"live share\" above), so "
         "the run ends before F reaches F0 (the F line above). Sizing Gmax to the generations actually run, so that F "
-        "does reach F0, made things worse; a larger F0 helps Rosenbrock and hurts the separable functions. F0 = 0.3 "
+        "does reach F0, made things worse; a larger F0 helps Rosenbrock and costs the separable Rastrigin. F0 = 0.3 "
         "was chosen for the controller's three-generation calls and is kept. Rosenbrock, d = 5:\n")
     default = diagnose("rosenbrock", 5, ORIGINAL_EVALS, {})
     afforded = int(re.search(r"generations run (\d+)", default).group(1))
@@ -289,13 +290,17 @@ def main():
                              ("F0 = 0.5", {"f0": 0.5}), ("constant F = 0.5", {"f0": 0.5, "f_schedule": "constant"})):
         out.append(f"{label}:\n")
         out.append("```\n" + diagnose("rosenbrock", 5, ORIGINAL_EVALS, overrides).strip() + "\n```\n")
+    for label, overrides in (("Rastrigin, d = 10, default", {}), ("Rastrigin, d = 10, F0 = 0.5", {"f0": 0.5})):
+        out.append(f"{label}:\n")
+        out.append("```\n" + diagnose("rastrigin", 10, ORIGINAL_EVALS, overrides).strip() + "\n```\n")
     out.append("### 4. Where the budget goes (the algorithm)\n")
     out.append(
         "Each live cell spends Q evaluations a generation (Q = 16 in 10-D, 32 in 30-D) against one for DE, so "
         "CDEOLOC runs Q/2 times fewer generations. On a separable function that buys the best of all 2^d "
         "combinations through factor analysis; on a rotated one the mixed rows rarely win and the prediction is "
         "usually wrong, so most of the budget buys little. That is the orthogonal crossover itself, not a defect, "
-        "and it is why DE and SciPy win the rotated ill-conditioned functions. Rotated ellipsoid against plain "
+        "and it is why DE and SciPy win the rotated ill-conditioned functions in 10-D (in 30-D, at this budget, no "
+        "algorithm gets far on them). Rotated ellipsoid against plain "
         "ellipsoid, d = 10:\n")
     for name in ("ellipsoid", "rotated_ellipsoid"):
         out.append(f"{name}:\n")
