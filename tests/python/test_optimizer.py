@@ -77,7 +77,6 @@ def test_a_malformed_points_file_is_refused_with_its_reason(tmp_path):
 
 
 REDUCED_SEEDS = 3
-REDUCED_FUNCTIONS = ("rastrigin", "rosenbrock", "rotated_ellipsoid")
 
 
 @functools.lru_cache(maxsize=None)
