@@ -7,6 +7,10 @@
 //! the better of parent and offspring. Initialisation is opposition-based. Every operator is its own function in
 //! its own module, named as the literature names it, so that each can be tested and swapped.
 //!
+//! [`Cdeoloc::set_tracing`] records what each generation did ([`GenerationTrace`]), to explain a run without changing
+//! it; [`benchmarks`] has the test suite (separable and rotated functions) that `controller-svc optimize-bench` and
+//! `docs/optimizer.md` use.
+//!
 //! For online use, [`Cdeoloc`] keeps its population between calls: the controller calls [`Cdeoloc::solve`] once
 //! per control step with the step's objective and bounds. [`minimize`] and [`de::minimize`] are one-shot.
 //! Runs are bit-for-bit reproducible from the seed, serial or parallel, unless a wall-clock budget cuts them.
