@@ -100,7 +100,8 @@ def main(argv=None):
     args = parse_args(argv)
     with open(args.scenario, "rb") as f:
         scenario = tomllib.load(f)
-    fmu_path = args.fmu or str(ROOT / scenario["fmu"]["path"])
+    # As in the orchestrator, a relative fmu.path is relative to the scenario file's directory.
+    fmu_path = args.fmu or str(pathlib.Path(args.scenario).resolve().parent / scenario["fmu"]["path"])
     if not os.path.exists(fmu_path):
         print(f"simulate_with_fmpy: {fmu_path} is missing (build it with `cargo xtask fmu`)", file=sys.stderr)
         return 1

@@ -136,7 +136,18 @@ fn serve(cli: &Cli) -> anyhow::Result<()> {
     std::process::exit(0)
 }
 
-fn main() -> anyhow::Result<()> {
+/// A user error prints as one line, `Error: what: why: ...` (no backtrace, whatever RUST_BACKTRACE says).
+fn main() -> std::process::ExitCode {
+    match run() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("Error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();
     if let Some(Command::Echo { reply_bytes }) = cli.command {
         let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));

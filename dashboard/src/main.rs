@@ -39,7 +39,18 @@ struct Cli {
     stop_with_stdin: bool,
 }
 
-fn main() -> Result<()> {
+/// A user error prints as one line, `Error: what: why: ...` (no backtrace, whatever RUST_BACKTRACE says).
+fn main() -> std::process::ExitCode {
+    match run() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("Error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run() -> Result<()> {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     let cli = Cli::parse();
     dashboard::serve(Options {

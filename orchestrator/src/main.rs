@@ -3,8 +3,8 @@
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use orchestrator::app::{self, ControllerMode, Network};
-use orchestrator::{outln, stdout};
 use orchestrator::dashboard::Beside;
+use orchestrator::{outln, stdout};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use vsj_protocol::PolicyKind;
@@ -16,6 +16,10 @@ use vsj_zenoh::ZenohArgs;
     about = "Co-simulation master: an FMI 2.0 or 3.0 CS FMU and a Zenoh controller in lockstep"
 )]
 struct Cli {
+    /// On an error, print its full cause chain one cause per line, with a backtrace when
+    /// RUST_BACKTRACE is set (default: one line, `Error: what: why: ...`)
+    #[arg(long, global = true)]
+    verbose: bool,
     #[command(subcommand)]
     command: Command,
 }
@@ -159,15 +163,22 @@ fn network(n: Net) -> Network {
 }
 
 /// Ends quietly and successfully when stdout is closed (`orchestrator info X.fmu | head`); any
-/// other error prints as a returned `Result` would.
+/// other error prints as one line (`--verbose`: the cause chain and any backtrace).
 fn main() -> ExitCode {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     stdout::quiet_on_closed_stdout();
-    match std::panic::catch_unwind(run) {
+    let cli = Cli::parse();
+    let verbose = cli.verbose;
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(cli))) {
         Ok(Ok(())) => ExitCode::SUCCESS,
         Ok(Err(e)) if stdout::is_closed(&e) => ExitCode::SUCCESS,
-        Ok(Err(e)) => {
+        Ok(Err(e)) if verbose => {
             eprintln!("Error: {e:?}");
+            ExitCode::FAILURE
+        }
+        Ok(Err(e)) => {
+            // A user error is one line: what failed and, after colons, why.
+            eprintln!("Error: {e:#}");
             ExitCode::FAILURE
         }
         Err(panic) if stdout::is_closed_panic(&*panic) => ExitCode::SUCCESS,
@@ -175,8 +186,8 @@ fn main() -> ExitCode {
     }
 }
 
-fn run() -> Result<()> {
-    match Cli::parse().command {
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
         Command::Run { args, policy } => {
             let beside = Beside::start(&args.dashboard, !matches!(args.controller, Mode::None))?;
             let out = app::run(

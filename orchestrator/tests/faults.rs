@@ -70,6 +70,12 @@ fn scenario(dir: &Path, changes: &[&str]) -> PathBuf {
             None => text.push_str(&format!("{change}\n")),
         }
     }
+    // A relative fmu.path is relative to the scenario file, which is in a temporary directory.
+    let fmu = root().join("target/fmu/vsj_space_manipulator.fmu");
+    let text = text.replace(
+        "\"target/fmu/vsj_space_manipulator.fmu\"",
+        &format!("{:?}", fmu.display().to_string()),
+    );
     let path = dir.join("scenario.toml");
     std::fs::write(&path, text).unwrap();
     path
@@ -599,7 +605,10 @@ fn resume_is_refused_at_start_for_an_fmu_that_cannot_get_and_set_its_state() {
     let fmu = fmu_without_state(&dir);
     let path = scenario(&dir, &[]);
     let text = std::fs::read_to_string(&path).unwrap().replace(
-        "target/fmu/vsj_space_manipulator.fmu",
+        root()
+            .join("target/fmu/vsj_space_manipulator.fmu")
+            .to_str()
+            .unwrap(),
         fmu.to_str().unwrap(),
     );
     std::fs::write(&path, text).unwrap();

@@ -43,7 +43,7 @@ fn scenario_text(i: usize) -> String {
         .unwrap()
         .replace("stop = 5.0", "stop = 1.5")
         .replace(
-            "\"target/fmu/vsj_space_manipulator.fmu\"",
+            "\"../target/fmu/vsj_space_manipulator.fmu\"",
             &format!("{:?}", fmu.display().to_string()),
         )
         .replace("\"impact.t0\" = 2.0", "\"impact.t0\" = 0.5")

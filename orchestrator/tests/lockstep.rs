@@ -204,7 +204,17 @@ fn a_controller_that_never_starts_gives_a_clear_error_after_the_wait() {
     let scenario = dir.join("short-wait.toml");
     let text = std::fs::read_to_string(root().join("scenarios/paper.toml"))
         .unwrap()
-        .replace("wait_ms = 10000", "wait_ms = 700");
+        .replace("wait_ms = 10000", "wait_ms = 700")
+        .replace(
+            "\"../target/fmu/vsj_space_manipulator.fmu\"",
+            &format!(
+                "{:?}",
+                root()
+                    .join("target/fmu/vsj_space_manipulator.fmu")
+                    .display()
+                    .to_string()
+            ),
+        );
     std::fs::write(&scenario, text).unwrap();
     let start = Instant::now();
     let o = orchestrator()
@@ -314,6 +324,58 @@ fn scenario_errors_name_the_line() {
         "{}",
         stderr(&o)
     );
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// A user error is one line, with its causes after colons, even with RUST_BACKTRACE set;
+/// `--verbose` gives the chain and the backtrace.
+#[test]
+fn user_errors_are_one_line_unless_verbose() {
+    let dir = temp_dir("one-line");
+    // A copy of the shipped scenario: its relative fmu.path now points beside the copy.
+    let copy = dir.join("paper.toml");
+    std::fs::copy(root().join("scenarios/paper.toml"), &copy).unwrap();
+    let run = |verbose: bool| {
+        let mut c = orchestrator();
+        c.env("RUST_BACKTRACE", "1")
+            .args(["run", "--controller", "none", "--no-plots", "--out"])
+            .arg(dir.join("out"))
+            .arg(&copy);
+        if verbose {
+            c.arg("--verbose");
+        }
+        c.output().unwrap()
+    };
+    let o = run(false);
+    let err = stderr(&o);
+    assert!(!o.status.success());
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        err.starts_with("Error: scenario ")
+            && err.contains("line 11")
+            && err.contains(&dir.join("../target/fmu").display().to_string())
+            && err.contains("relative to the scenario file's directory"),
+        "{err}"
+    );
+    let err = stderr(&run(true));
+    assert!(err.contains("Stack backtrace"), "{err}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// The shipped scenario's relative fmu.path is resolved against its own directory, so that it
+/// runs from any working directory.
+#[test]
+fn a_scenario_runs_from_any_working_directory() {
+    fmu_exists();
+    let dir = temp_dir("elsewhere");
+    let o = orchestrator()
+        .current_dir(&dir)
+        .args(["run", "--controller", "none", "--no-plots", "--out", "out"])
+        .arg(root().join("scenarios/paper.toml"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(rows(&dir.join("out/trajectory.csv")), 501);
     std::fs::remove_dir_all(dir).unwrap();
 }
 

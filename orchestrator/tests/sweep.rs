@@ -60,7 +60,7 @@ fn scenario(dir: &Path, name: &str, fx: f64, extra: &str) -> PathBuf {
         .unwrap()
         .replace("stop = 5.0", "stop = 3.5")
         .replace(
-            "\"target/fmu/vsj_space_manipulator.fmu\"",
+            "\"../target/fmu/vsj_space_manipulator.fmu\"",
             &format!("{:?}", fmu.display().to_string()),
         )
         .replace("\"impact.Fx\" = 30.0", &format!("\"impact.Fx\" = {fx:?}"));

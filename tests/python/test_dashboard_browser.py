@@ -181,7 +181,7 @@ def long_scenario(tmp_path, stop_s):
     """The paper's scenario with a later stop, so that a run lasts long enough to be interrupted."""
     text = SCENARIO.read_text()
     text = re.sub(r"(?m)^stop = 5\.0$", f"stop = {stop_s}", text)
-    text = text.replace('path = "target/fmu/', f'path = "{ROOT}/target/fmu/')
+    text = text.replace('path = "../target/fmu/', f'path = "{ROOT}/target/fmu/')
     path = tmp_path / "long.toml"
     path.write_text(text)
     return path

@@ -213,6 +213,8 @@ def scenario_variant(tmp_path, name, controller_lines="", extra=""):
     text = SCENARIO.read_text()
     assert "\n[controller]\n" in text
     text = text.replace("\n[controller]\n", "\n[controller]\n" + controller_lines, 1) + extra
+    # A relative fmu.path is relative to the scenario file: this copy lives elsewhere.
+    text = text.replace('path = "../target/fmu/', f'path = "{ROOT}/target/fmu/', 1)
     path = tmp_path / f"{name}.toml"
     path.write_text(text)
     return path

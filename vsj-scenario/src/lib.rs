@@ -58,8 +58,13 @@ fn default_seed() -> u64 {
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FmuSection {
-    /// the `.fmu` file; a relative path is relative to the current directory
+    /// the `.fmu` file. A relative path is relative to the directory of the scenario file:
+    /// [`Scenario::parse`] joins it to that directory, so that after loading this is the path to
+    /// open (relative to the working directory only if the scenario's own path is)
     pub path: PathBuf,
+    /// the path as the scenario file writes it, for messages
+    #[serde(skip)]
+    pub declared: PathBuf,
 }
 
 /// A start-value override: Real, Integer or Boolean.
@@ -311,7 +316,28 @@ impl Scenario {
             path: path.into(),
             source,
         })?;
-        Self::parse(&text, path)
+        let scenario = Self::parse(&text, path)?;
+        if !scenario.fmu.path.is_file() {
+            let at = key_offset(&text, &["fmu".into(), "path".into()])
+                .map(|offset| {
+                    let (line, _, source) = location(&text, offset);
+                    format!("line {line} (`{source}`): ")
+                })
+                .unwrap_or_default();
+            let relative = if scenario.fmu.declared.is_relative() {
+                " (a relative fmu.path is relative to the scenario file's directory)"
+            } else {
+                ""
+            };
+            return Err(ScenarioError::Invalid {
+                path: path.into(),
+                message: format!(
+                    "{at}fmu.path: no FMU at {}{relative}",
+                    scenario.fmu.path.display()
+                ),
+            });
+        }
+        Ok(scenario)
     }
 
     /// Parses and validates; errors name the line and column, or the key and its line.
@@ -342,6 +368,12 @@ impl Scenario {
                 message: format!("{at}{}", bad.message),
             }
         })?;
+        let mut scenario = scenario;
+        scenario.fmu.declared = scenario.fmu.path.clone();
+        if scenario.fmu.path.is_relative() {
+            let dir = path.parent().unwrap_or(Path::new(""));
+            scenario.fmu.path = dir.join(&scenario.fmu.declared);
+        }
         Ok(scenario)
     }
 
@@ -478,6 +510,40 @@ policy = "soft-grasp"
         assert_eq!(s.parameters["impact.Fx"], ParameterValue::Real(30.0));
         assert_eq!(s.parameters["stiffness_mode"], ParameterValue::Integer(1));
         assert_eq!(s.connections, Connections::default());
+    }
+
+    #[test]
+    fn a_relative_fmu_path_is_relative_to_the_scenario_file() {
+        let s = Scenario::parse(GOOD, Path::new("scenarios/paper.toml")).unwrap();
+        assert_eq!(
+            s.fmu.path,
+            Path::new("scenarios").join(&s.fmu.declared),
+            "{s:?}"
+        );
+        assert!(s.fmu.declared.is_relative());
+        let absolute = GOOD.replace(
+            &format!("path = {:?}", s.fmu.declared.display().to_string()),
+            "path = \"/opt/x.fmu\"",
+        );
+        let s = Scenario::parse(&absolute, Path::new("scenarios/paper.toml")).unwrap();
+        assert_eq!(s.fmu.path, Path::new("/opt/x.fmu"));
+    }
+
+    #[test]
+    fn a_missing_fmu_is_named_with_its_line_and_the_rule() {
+        let dir = std::env::temp_dir().join(format!("vsj-scenario-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("s.toml");
+        std::fs::write(&file, GOOD).unwrap();
+        let err = Scenario::load(&file).unwrap_err().to_string();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(
+            err.contains("fmu.path: no FMU at")
+                && err.contains(&dir.display().to_string())
+                && err.contains("relative to the scenario file's directory")
+                && err.contains("line 9 (`path = "),
+            "{err}"
+        );
     }
 
     #[test]
