@@ -30,7 +30,7 @@
 //! # Ok::<(), cdeoloc::Error>(())
 //! ```
 
-#![warn(missing_docs)]
+#![deny(missing_docs)]
 
 pub mod benchmarks;
 pub mod binomial_crossover;

@@ -1,5 +1,6 @@
 //! `controller-svc`: the soft-grasp controller service. Without a subcommand it serves over Zenoh; the
 //! `optimize-bench` tool benchmarks the optimiser.
+#![deny(missing_docs)]
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};

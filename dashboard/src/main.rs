@@ -1,4 +1,5 @@
 //! `vsj-dashboard`: the live dashboard's server. Argument parsing only; see the library.
+#![deny(missing_docs)]
 
 use anyhow::Result;
 use clap::Parser;

@@ -1,4 +1,5 @@
 //! `orchestrator`: run, compare, sweep, info, monitor, dashboard, bench. Argument parsing only; see the library.
+#![deny(missing_docs)]
 
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand, ValueEnum};

@@ -1,6 +1,7 @@
 //! Build tasks. `cargo xtask fmu` builds the plant library in release mode and packages
 //! `target/fmu/vsj_space_manipulator.fmu`; `cargo xtask test-fmus` builds and packages the test
 //! FMUs of `tests/fmus` (other models than our plant, FMI 2.0 and 3.0) as `target/fmu/tests/*.fmu`.
+#![deny(missing_docs)]
 
 use anyhow::{bail, Context, Result};
 use std::io::Write;
