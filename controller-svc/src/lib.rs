@@ -7,6 +7,7 @@
 //!   the plant model;
 //! - [`policy`]: the [`policy::Policy`] trait, the soft-grasp policy (CDEOLOC online, warm-started) and the
 //!   fixed-stiffness baseline;
+//! - [`switching`]: the semi-active switching law as a policy of its own (the soft-grasp ablation);
 //! - [`simulation`]: a policy in lockstep with the in-process physics crate, and a one-motor ABSMC rig, the
 //!   reference loops of the tests, examples and benchmarks;
 //! - [`bench_cli`]: the `optimize-bench` tool behind the binary;
@@ -23,6 +24,7 @@ pub mod policy;
 pub mod rollout;
 pub mod service;
 pub mod simulation;
+pub mod switching;
 
 /// SPEC.md §5's metrics live in their own crate, shared with the orchestrator.
 pub use vsj_metrics as metrics;

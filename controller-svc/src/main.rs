@@ -28,7 +28,7 @@ struct Cli {
     /// policy and optimiser settings (TOML: [soft_grasp], [fixed])
     #[arg(long)]
     config: Option<std::path::PathBuf>,
-    /// the policy of every run without per-run settings: soft-grasp or fixed
+    /// the policy of every run without per-run settings: fixed, switching, cdeoloc-held or soft-grasp
     #[arg(long, default_value = "soft-grasp")]
     policy: PolicyKind,
     /// largest step request accepted, bytes; larger ones are refused with code `length`

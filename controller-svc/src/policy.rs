@@ -279,20 +279,20 @@ impl Default for FixedStiffnessConfig {
     }
 }
 
-/// What both policies share: the pre-impact hold, the contact latch and the stiffness actuation.
+/// What every policy shares: the pre-impact hold, the contact latch and the stiffness actuation.
 #[derive(Clone, Debug)]
-struct Actuation {
+pub(crate) struct Actuation {
     mode: StiffnessMode,
-    map: StiffnessMap,
-    reduction: Vec<f64>,
+    pub(crate) map: StiffnessMap,
+    pub(crate) reduction: Vec<f64>,
     pd: PdGains,
     absmc: Vec<Absmc>,
     q_hold: Option<Vec<f64>>,
-    braked: bool,
+    pub(crate) braked: bool,
 }
 
 impl Actuation {
-    fn new(
+    pub(crate) fn new(
         mode: StiffnessMode,
         model: &Params,
         pd: PdGains,
@@ -312,11 +312,11 @@ impl Actuation {
         })
     }
 
-    fn n(&self) -> usize {
+    pub(crate) fn n(&self) -> usize {
         self.reduction.len()
     }
 
-    fn check_hold_stiffness(&self, k: f64) -> Result<(), ConfigError> {
+    pub(crate) fn check_hold_stiffness(&self, k: f64) -> Result<(), ConfigError> {
         if k.is_finite() && k >= self.map.k_min() && k <= self.map.k_max() {
             Ok(())
         } else {
@@ -328,7 +328,7 @@ impl Actuation {
         }
     }
 
-    fn reset(&mut self) {
+    pub(crate) fn reset(&mut self) {
         self.q_hold = None;
         self.braked = false;
         for controller in &mut self.absmc {
@@ -336,7 +336,12 @@ impl Actuation {
         }
     }
 
-    fn check_step(&self, t: f64, dt: f64, measured: &PlantState) -> Result<(), PolicyError> {
+    pub(crate) fn check_step(
+        &self,
+        t: f64,
+        dt: f64,
+        measured: &PlantState,
+    ) -> Result<(), PolicyError> {
         if !(t.is_finite() && dt.is_finite() && dt > 0.0) {
             return Err(PolicyError::Time { t, dt });
         }
@@ -357,7 +362,11 @@ impl Actuation {
     }
 
     /// Main-motor commands: the PD hold before the first contact, brakes from then on (latched).
-    fn main_motors(&mut self, contact: bool, measured: &PlantState) -> (Vec<f64>, Vec<bool>) {
+    pub(crate) fn main_motors(
+        &mut self,
+        contact: bool,
+        measured: &PlantState,
+    ) -> (Vec<f64>, Vec<bool>) {
         self.braked |= contact;
         let n = self.n();
         if self.braked {
@@ -375,7 +384,7 @@ impl Actuation {
 
     /// The desired stiffness as plant inputs: `(tau_r, k_cmd, theta_r_desired)`.
     #[allow(clippy::type_complexity)]
-    fn stiffness(
+    pub(crate) fn stiffness(
         &mut self,
         dt: f64,
         k_desired: &[f64],

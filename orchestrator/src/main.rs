@@ -3,8 +3,8 @@
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use orchestrator::app::{self, ControllerMode, Network};
-use orchestrator::{outln, stdout};
 use orchestrator::dashboard::Beside;
+use orchestrator::{outln, stdout};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use vsj_protocol::PolicyKind;
@@ -64,7 +64,7 @@ enum Command {
     Run {
         #[command(flatten)]
         args: RunArgs,
-        /// override the scenario's controller.policy (fixed or soft-grasp)
+        /// override the scenario's controller.policy (fixed, switching, cdeoloc-held or soft-grasp)
         #[arg(long)]
         policy: Option<PolicyKind>,
     },
@@ -107,7 +107,8 @@ enum Command {
         /// seed of the draws (default: the scenario's experiment.seed)
         #[arg(long)]
         seed: Option<u64>,
-        /// soft-grasp, fixed or both
+        /// a comma-separated list of policies (fixed, switching, cdeoloc-held, soft-grasp), both
+        /// (fixed,soft-grasp) or all
         #[arg(long, default_value = "both")]
         policy: String,
         /// concurrent runs, and the size of the spawned controller pool (default: the number of

@@ -16,17 +16,29 @@ pub enum PolicyKind {
     SoftGrasp,
     /// the fixed-stiffness baseline (k = 3000, brakes on contact)
     Fixed,
+    /// the semi-active switching law alone: k_max while a spring loads (s s_dot > 0), k_min while it
+    /// unloads, decided from the measured state at each step
+    Switching,
+    /// the paper as written: CDEOLOC on the eq. (30) fitness with the candidate held over the rollout
+    CdeolocHeld,
 }
 
 impl PolicyKind {
     /// Every policy, in the order `compare` runs them.
-    pub const ALL: [PolicyKind; 2] = [PolicyKind::Fixed, PolicyKind::SoftGrasp];
+    pub const ALL: [PolicyKind; 4] = [
+        PolicyKind::Fixed,
+        PolicyKind::Switching,
+        PolicyKind::CdeolocHeld,
+        PolicyKind::SoftGrasp,
+    ];
 
     /// The policy's name in scenarios, settings and on the command line.
     pub fn name(self) -> &'static str {
         match self {
             PolicyKind::SoftGrasp => "soft-grasp",
             PolicyKind::Fixed => "fixed",
+            PolicyKind::Switching => "switching",
+            PolicyKind::CdeolocHeld => "cdeoloc-held",
         }
     }
 }
@@ -65,6 +77,8 @@ mod tests {
             assert_eq!(json, format!("\"{}\"", policy.name()));
             assert_eq!(serde_json::from_str::<PolicyKind>(&json).unwrap(), policy);
         }
+        let names: Vec<&str> = PolicyKind::ALL.iter().map(|p| p.name()).collect();
+        assert_eq!(names, ["fixed", "switching", "cdeoloc-held", "soft-grasp"]);
         let err = "magic".parse::<PolicyKind>().unwrap_err();
         assert!(err.contains("magic") && err.contains("soft-grasp"), "{err}");
     }

@@ -3,6 +3,8 @@
 //! docs/wire-format.md) and wait for the run's next `seq == 0`.
 
 use crate::policy::{FixedStiffness, FixedStiffnessConfig, Policy, SoftGrasp, SoftGraspConfig};
+use crate::rollout::RolloutTail;
+use crate::switching::SwitchingLaw;
 use anyhow::{anyhow, Context, Result};
 use serde::Deserialize;
 use std::collections::HashMap;
@@ -37,19 +39,35 @@ impl Settings {
                 e.message()
             )
         })?;
-        // Build both policies once, so that bad settings fail at start-up, not mid-run.
-        settings.policy(PolicyKind::SoftGrasp)?;
-        settings.policy(PolicyKind::Fixed)?;
+        // Build every policy once, so that bad settings fail at start-up, not mid-run.
+        settings.check()?;
         Ok(settings)
     }
 
-    /// A fresh policy of `kind`.
+    /// Builds every policy once: bad settings are refused here, whichever policy a run gets.
+    pub fn check(&self) -> Result<()> {
+        for kind in PolicyKind::ALL {
+            self.policy(kind)?;
+        }
+        Ok(())
+    }
+
+    /// A fresh policy of `kind`. `switching` and `cdeoloc-held` read the `[soft_grasp]` table, so that
+    /// an ablation differs from soft-grasp in one thing only.
     pub fn policy(&self, kind: PolicyKind) -> Result<Box<dyn Policy + Send>> {
+        let soft = |e| anyhow!("soft-grasp settings: {e}");
         Ok(match kind {
-            PolicyKind::SoftGrasp => Box::new(
-                SoftGrasp::new(self.soft_grasp.clone())
-                    .map_err(|e| anyhow!("soft-grasp settings: {e}"))?,
-            ),
+            PolicyKind::SoftGrasp => {
+                Box::new(SoftGrasp::new(self.soft_grasp.clone()).map_err(soft)?)
+            }
+            PolicyKind::CdeolocHeld => {
+                let mut config = self.soft_grasp.clone();
+                config.rollout.tail = RolloutTail::Held;
+                Box::new(SoftGrasp::new(config).map_err(soft)?)
+            }
+            PolicyKind::Switching => {
+                Box::new(SwitchingLaw::new(self.soft_grasp.clone()).map_err(soft)?)
+            }
             PolicyKind::Fixed => Box::new(
                 FixedStiffness::new(self.fixed.clone())
                     .map_err(|e| anyhow!("fixed settings: {e}"))?,
@@ -62,8 +80,8 @@ impl Settings {
 /// `seq == 0` request. This is how one shared controller pool runs every case of a sweep, each with
 /// its own policy and controller-model mismatch; the step wire format is untouched.
 ///
-/// The payload is TOML text: an optional `policy = "soft-grasp" | "fixed"` (default: the service's
-/// `--policy`) and the `[soft_grasp]` / `[fixed]` tables of [`Settings`].
+/// The payload is TOML text: an optional `policy = "fixed" | "switching" | "cdeoloc-held" | "soft-grasp"`
+/// (default: the service's `--policy`) and the `[soft_grasp]` / `[fixed]` tables of [`Settings`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunSettings {
     /// the policy the run gets
@@ -89,8 +107,7 @@ impl RunSettings {
         let settings: Settings = toml::Value::Table(table)
             .try_into()
             .map_err(|e: toml::de::Error| anyhow!("per-run settings: {}", e.message()))?;
-        settings.policy(PolicyKind::SoftGrasp)?;
-        settings.policy(PolicyKind::Fixed)?;
+        settings.check()?;
         Ok(Self { kind, settings })
     }
 }

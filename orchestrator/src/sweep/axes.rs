@@ -54,7 +54,7 @@ pub enum SweepError {
     Duplicate { name: String },
     #[error("nothing to sweep: give at least one --param or --mismatch")]
     Empty,
-    #[error("--policy must be soft-grasp, fixed or both, got {0:?}")]
+    #[error("--policy must be a comma-separated list of fixed, switching, cdeoloc-held and soft-grasp, or both, or all; got {0:?}")]
     Policy(String),
 }
 
@@ -177,14 +177,24 @@ pub fn plan(axes: &[Axis], samples: Option<usize>, seed: u64) -> Vec<Vec<f64>> {
     }
 }
 
-/// The policies of `--policy`: one name, or `both` (fixed and soft-grasp).
+/// The policies of `--policy`: a comma-separated list of names, `both` (fixed and soft-grasp) or
+/// `all` (every policy, in [`PolicyKind::ALL`]'s order). A name given twice is refused.
 pub fn policies(arg: &str) -> Result<Vec<PolicyKind>, SweepError> {
     match arg {
-        "both" => Ok(PolicyKind::ALL.to_vec()),
-        name => name
-            .parse()
-            .map(|p| vec![p])
-            .map_err(|_| SweepError::Policy(name.into())),
+        "both" => Ok(vec![PolicyKind::Fixed, PolicyKind::SoftGrasp]),
+        "all" => Ok(PolicyKind::ALL.to_vec()),
+        list => {
+            let mut chosen: Vec<PolicyKind> = vec![];
+            for name in list.split(',').map(str::trim) {
+                let policy: PolicyKind =
+                    name.parse().map_err(|_| SweepError::Policy(name.into()))?;
+                if chosen.contains(&policy) {
+                    return Err(SweepError::Policy(format!("{name} (given twice)")));
+                }
+                chosen.push(policy);
+            }
+            Ok(chosen)
+        }
     }
 }
 
@@ -241,9 +251,19 @@ mod tests {
     }
 
     #[test]
-    fn the_policy_argument_names_one_policy_or_both() {
-        assert_eq!(policies("both").unwrap(), PolicyKind::ALL);
+    fn the_policy_argument_names_a_list_both_or_all() {
+        assert_eq!(
+            policies("both").unwrap(),
+            [PolicyKind::Fixed, PolicyKind::SoftGrasp]
+        );
+        assert_eq!(policies("all").unwrap(), PolicyKind::ALL);
         assert_eq!(policies("fixed").unwrap(), [PolicyKind::Fixed]);
+        assert_eq!(
+            policies("switching,cdeoloc-held").unwrap(),
+            [PolicyKind::Switching, PolicyKind::CdeolocHeld]
+        );
+        assert!(policies("fixed,fixed").is_err());
+        assert!(policies("fixed,").is_err());
         assert_eq!(policies("magic"), Err(SweepError::Policy("magic".into())));
     }
 }
