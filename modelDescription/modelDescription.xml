@@ -369,6 +369,14 @@
     <ScalarVariable name="contact" valueReference="82" description="True while the scheduled impact force acts (t0 &lt;= t &lt; t0 + duration)" causality="output" variability="discrete">
       <Boolean/>
     </ScalarVariable>
+    <!-- index 84 (value references 83 and 84 are joint[i].tau_r_max on the dyn branch) -->
+    <ScalarVariable name="ee.Fx" valueReference="85" description="Tip force sensor, inertial x: the external force on the tip (the scheduled impact while it acts, plus F_ext[1])" causality="output" variability="continuous">
+      <Real unit="N"/>
+    </ScalarVariable>
+    <!-- index 85 -->
+    <ScalarVariable name="ee.Fy" valueReference="86" description="Tip force sensor, inertial y: the external force on the tip (the scheduled impact while it acts, plus F_ext[2])" causality="output" variability="continuous">
+      <Real unit="N"/>
+    </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
@@ -407,6 +415,8 @@
       <Unknown index="81" dependencies=""/>
       <Unknown index="82" dependencies=""/>
       <Unknown index="83" dependencies=""/>
+      <Unknown index="84" dependencies="46" dependenciesKind="constant"/>
+      <Unknown index="85" dependencies="47" dependenciesKind="constant"/>
     </Outputs>
     <InitialUnknowns>
       <Unknown index="49" dependencies=""/>
@@ -444,6 +454,8 @@
       <Unknown index="81" dependencies=""/>
       <Unknown index="82" dependencies=""/>
       <Unknown index="83" dependencies="27 28" dependenciesKind="dependent dependent"/>
+      <Unknown index="84" dependencies="27 28 29 46" dependenciesKind="dependent dependent dependent dependent"/>
+      <Unknown index="85" dependencies="27 28 30 47" dependenciesKind="dependent dependent dependent dependent"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -85,13 +85,15 @@ pub struct Case {
     pub resumes: Vec<Resume>,
 }
 
+/// The spawned controller's `--config` file: [`crate::controller_settings::for_run`].
 fn write_settings(dir: &Path, scenario: &Scenario) -> Result<Option<PathBuf>> {
-    if scenario.controller.settings.is_empty() {
+    let table = crate::controller_settings::for_run(scenario, &BTreeMap::new())?;
+    if table.is_empty() {
         return Ok(None);
     }
     std::fs::create_dir_all(dir)?;
     let path = dir.join("controller.toml");
-    std::fs::write(&path, toml::to_string(&scenario.controller.settings)?)?;
+    std::fs::write(&path, toml::to_string(&table)?)?;
     Ok(Some(path))
 }
 
@@ -293,6 +295,9 @@ fn plot(out: &Path, cases: &[Case], scenario: &Scenario) -> Result<()> {
 
 fn load(scenario_path: &Path, on_failure: Option<OnFailure>) -> Result<Scenario> {
     let mut scenario = Scenario::load(scenario_path)?;
+    // Bad mismatch factors or a model the controller would refuse: say so before any run.
+    crate::controller_settings::for_run(&scenario, &BTreeMap::new())
+        .with_context(|| format!("{}", scenario_path.display()))?;
     if let Some(on_failure) = on_failure {
         scenario.controller.on_failure = on_failure;
     }

@@ -2,6 +2,7 @@
 //! start values, and, when a controller takes part, the wiring of its messages and the link to it
 //! (its liveliness awaited, its per-run settings sent).
 
+use crate::channel::{Delays, Sensor};
 use crate::fmu::Slave;
 use crate::link::Controller;
 use crate::lockstep::{Link, Lockstep, Recovery, Wiring};
@@ -28,6 +29,7 @@ pub struct OpenCase {
     pub slave: Slave,
     /// the wiring and the controller; None steps the FMU alone
     pub controller: Option<(Wiring, Controller)>,
+    sensor: Sensor,
     run_id: String,
     recovery: Recovery,
 }
@@ -53,6 +55,7 @@ pub fn open_case(
         return Ok(OpenCase {
             slave,
             controller: None,
+            sensor: Sensor::default(),
             run_id: String::new(),
             recovery,
         });
@@ -65,6 +68,13 @@ pub fn open_case(
             scenario.fmu.path.display()
         );
     }
+    if recovery.on_failure == OnFailure::Resume && Delays::new(scenario).is_stateful() {
+        bail!(
+            "on_failure = \"resume\" cannot rebuild the state of [sensing] contact_delay_steps or \
+             [actuation] (command_delay_steps, k_rate_limit): use on_failure = \"abort\" with them"
+        );
+    }
+    let sensor = Sensor::new(scenario, &slave)?;
     let wiring = Wiring::resolve(&slave, &scenario.connections)?;
     let c = &scenario.controller;
     let timeout = Duration::from_millis(c.timeout_ms);
@@ -77,6 +87,7 @@ pub fn open_case(
     Ok(OpenCase {
         slave,
         controller: Some((wiring, link)),
+        sensor,
         run_id: at.run_id.to_string(),
         recovery,
     })
@@ -89,10 +100,11 @@ impl OpenCase {
             scenario,
             run_id: &self.run_id,
             slave: &mut self.slave,
-            link: self
-                .controller
-                .as_ref()
-                .map(|(wiring, controller)| Link { controller, wiring }),
+            link: self.controller.as_ref().map(|(wiring, controller)| Link {
+                controller,
+                wiring,
+                sensor: &self.sensor,
+            }),
             recovery: self.recovery,
         }
     }

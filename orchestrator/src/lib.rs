@@ -10,6 +10,8 @@
 pub mod app;
 pub mod bench;
 pub mod case;
+pub mod channel;
+pub mod controller_settings;
 pub mod dashboard;
 pub mod fmu;
 pub mod info;

@@ -109,3 +109,44 @@ fn compare_runs_every_policy_and_writes_a_sane_summary_for_each() {
     );
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// The paper's scenario cut to 3 s (the impact at 2 s), with `seed`, written into `dir`.
+fn seeded_scenario(dir: &Path, seed: u64) -> PathBuf {
+    let text = std::fs::read_to_string(root().join("scenarios/paper.toml")).unwrap();
+    let text = text
+        .replace("stop = 5.0", "stop = 3.0")
+        .replace("seed = 0 ", &format!("seed = {seed} "));
+    assert!(
+        text.contains(&format!("seed = {seed} ")),
+        "the seed line moved"
+    );
+    let path = dir.join(format!("seed{seed}.toml"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn experiment_seed_seeds_the_controller_same_seed_same_bytes_other_seed_other_bytes() {
+    fmu_exists();
+    let dir = temp_dir("seeds");
+    let run = |seed: u64, name: &str| -> Vec<u8> {
+        let out = dir.join(name);
+        let o = orchestrator()
+            .args(["run"])
+            .arg(seeded_scenario(&dir, seed))
+            .args(["--policy", "soft-grasp", "--no-plots", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        let config = std::fs::read_to_string(out.join("controller.toml")).unwrap();
+        assert!(config.starts_with(&format!("seed = {seed}\n")), "{config}");
+        std::fs::read(out.join("trajectory.csv")).unwrap()
+    };
+    let first = run(5, "a");
+    let again = run(5, "b");
+    let other = run(6, "c");
+    assert!(first == again, "the same seed gives the same bytes");
+    assert!(first != other, "another seed gives another trajectory");
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -37,9 +37,28 @@ fn read(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 
 /// Compares two trajectories; returns how many values differ in their bits.
 fn compare_trajectory(reference: &Path, actual: &Path) -> usize {
-    let (ref_header, ref_rows) = read(reference);
-    let (header, rows) = read(actual);
-    assert_eq!(header, ref_header, "{}: columns differ", actual.display());
+    let (header, ref_rows) = read(reference);
+    let (actual_header, actual_rows) = read(actual);
+    // SPEC §2's variable list may grow (ee.Fx, ee.Fy): every reference column must be there, in
+    // the reference's order, and the new ones are left out of the comparison.
+    let at: Vec<usize> = header
+        .iter()
+        .map(|name| {
+            actual_header
+                .iter()
+                .position(|h| h == name)
+                .unwrap_or_else(|| panic!("{}: column {name} missing", actual.display()))
+        })
+        .collect();
+    assert!(
+        at.windows(2).all(|w| w[0] < w[1]),
+        "{}: the reference's columns are out of order",
+        actual.display()
+    );
+    let rows: Vec<Vec<f64>> = actual_rows
+        .iter()
+        .map(|r| at.iter().map(|&c| r[c]).collect())
+        .collect();
     assert_eq!(
         rows.len(),
         ref_rows.len(),

@@ -111,6 +111,9 @@ pub enum Output {
     EeY,
     EeVx,
     EeVy,
+    /// the tip force sensor: the external force on the tip, N
+    EeFx,
+    EeFy,
     MomentumPx,
     MomentumPy,
     MomentumL,
@@ -118,9 +121,16 @@ pub enum Output {
     Contact,
 }
 
-/// The row of value reference `vr`.
+/// The row of value reference `vr`: the row of that index, or after a gap the one found by a
+/// binary search (the table is in value-reference order).
 pub fn lookup(vr: u32) -> Option<&'static Variable> {
-    VARIABLES.get(vr as usize).filter(|v| v.vr == vr)
+    VARIABLES
+        .get(vr as usize)
+        .filter(|v| v.vr == vr)
+        .or_else(|| {
+            let at = VARIABLES.binary_search_by_key(&vr, |v| v.vr).ok()?;
+            Some(&VARIABLES[at])
+        })
 }
 
 impl Param {
@@ -229,6 +239,8 @@ impl Output {
             Output::EeY => o.ee_y,
             Output::EeVx => o.ee_vx,
             Output::EeVy => o.ee_vy,
+            Output::EeFx => o.ee_fx,
+            Output::EeFy => o.ee_fy,
             Output::MomentumPx => o.momentum_px,
             Output::MomentumPy => o.momentum_py,
             Output::MomentumL => o.momentum_l,
@@ -247,14 +259,21 @@ mod tests {
     use super::*;
 
     #[test]
-    fn value_references_are_row_indices_and_names_unique() {
+    fn value_references_are_increasing_and_found_and_names_unique() {
         let mut names = std::collections::HashSet::new();
         for (i, v) in VARIABLES.iter().enumerate() {
-            assert_eq!(v.vr as usize, i);
+            assert!(v.vr as usize >= i);
+            if i > 0 {
+                assert!(v.vr > VARIABLES[i - 1].vr, "{} out of order", v.name);
+            }
             assert!(names.insert(v.name), "duplicate {}", v.name);
             assert_eq!(lookup(v.vr), Some(v));
         }
-        assert_eq!(lookup(VARIABLES.len() as u32), None);
+        let last = VARIABLES.last().unwrap().vr;
+        let gaps = (0..=last).filter(|vr| VARIABLES.iter().all(|v| v.vr != *vr));
+        for vr in gaps.chain([last + 1, u32::MAX]) {
+            assert_eq!(lookup(vr), None, "{vr}");
+        }
     }
 
     #[test]

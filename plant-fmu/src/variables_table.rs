@@ -4,7 +4,8 @@
 /// The GUID of modelDescription.xml.
 pub const GUID: &str = "{5b1f0c7e-9a43-4d2e-b6f1-3c8a2e7d4f90}";
 
-/// Every variable of the FMU; `vr` equals the row index.
+/// Every variable of the FMU, in value-reference order; `vr` equals the row index up to the first
+/// reserved gap.
 pub const VARIABLES: &[Variable] = &[
     Variable { name: "base.m", vr: 0, kind: Kind::Real, causality: Causality::Parameter, variability: Variability::Fixed, unit: Some("kg"), slot: Slot::Param(Param::BaseM) },
     Variable { name: "base.J", vr: 1, kind: Kind::Real, causality: Causality::Parameter, variability: Variability::Fixed, unit: Some("kg.m2"), slot: Slot::Param(Param::BaseJ) },
@@ -89,4 +90,7 @@ pub const VARIABLES: &[Variable] = &[
     Variable { name: "momentum.L", vr: 80, kind: Kind::Real, causality: Causality::Output, variability: Variability::Continuous, unit: Some("N.m.s"), slot: Slot::Output(Output::MomentumL) },
     Variable { name: "energy", vr: 81, kind: Kind::Real, causality: Causality::Output, variability: Variability::Continuous, unit: Some("J"), slot: Slot::Output(Output::Energy) },
     Variable { name: "contact", vr: 82, kind: Kind::Boolean, causality: Causality::Output, variability: Variability::Discrete, unit: None, slot: Slot::Output(Output::Contact) },
+    // Value references 83 and 84 are reserved (joint[i].tau_r_max, the dyn branch).
+    Variable { name: "ee.Fx", vr: 85, kind: Kind::Real, causality: Causality::Output, variability: Variability::Continuous, unit: Some("N"), slot: Slot::Output(Output::EeFx) },
+    Variable { name: "ee.Fy", vr: 86, kind: Kind::Real, causality: Causality::Output, variability: Variability::Continuous, unit: Some("N"), slot: Slot::Output(Output::EeFy) },
 ];

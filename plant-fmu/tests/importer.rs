@@ -151,7 +151,7 @@ fn refuses_bad_input_and_the_import_keeps_working() {
         .iter()
         .any(|m| m.contains("unknown value reference 10000")));
     let mut inst = start(&import, "unknown-vr-set");
-    assert_error(inst.set_real(&[VARIABLES.len() as u32], &[1.0]));
+    assert_error(inst.set_real(&[VARIABLES.last().unwrap().vr + 1], &[1.0]));
     let mut inst = start(&import, "wrong-type");
     let mut b = [0];
     assert_error(inst.get_boolean(&[vr("energy")], &mut b));

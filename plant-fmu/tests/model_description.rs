@@ -3,7 +3,9 @@
 use roxmltree::Document;
 use vsj_dynamics::plant::Inputs;
 use vsj_dynamics::Params;
-use vsj_space_manipulator::variables::{Causality, Kind, Slot, Variability, GUID, VARIABLES};
+use vsj_space_manipulator::variables::{
+    Causality, Kind, Slot, Variability, Variable, GUID, VARIABLES,
+};
 
 fn xml() -> String {
     std::fs::read_to_string(concat!(
@@ -142,12 +144,19 @@ fn variables_match_the_rust_table() {
 fn model_structure_lists_every_output_without_feedthrough() {
     let text = xml();
     let doc = Document::parse(&text).unwrap();
-    let index_of = |vr: usize| vr + 1;
-    let outputs: Vec<usize> = VARIABLES
+    // The 1-based position in ModelVariables (value references may leave gaps).
+    let index_of = |name: &str| VARIABLES.iter().position(|v| v.name == name).unwrap() + 1;
+    let output_rows: Vec<&Variable> = VARIABLES
         .iter()
         .filter(|v| v.causality == Causality::Output)
-        .map(|v| index_of(v.vr as usize))
         .collect();
+    let outputs: Vec<usize> = output_rows.iter().map(|v| index_of(v.name)).collect();
+    // Direct feedthrough: only the tip force sensor, which reads the F_ext input.
+    let feedthrough = |name: &str| match name {
+        "ee.Fx" => index_of("F_ext[1]").to_string(),
+        "ee.Fy" => index_of("F_ext[2]").to_string(),
+        _ => String::new(),
+    };
     let section = |tag: &str| -> Vec<(usize, String)> {
         let node = doc.descendants().find(|n| n.has_tag_name(tag)).unwrap();
         node.children()
@@ -162,10 +171,12 @@ fn model_structure_lists_every_output_without_feedthrough() {
     };
     let listed = section("Outputs");
     assert_eq!(listed.iter().map(|(i, _)| *i).collect::<Vec<_>>(), outputs);
-    for (index, deps) in &listed {
+    for ((index, deps), row) in listed.iter().zip(&output_rows) {
         assert_eq!(
-            deps, "",
-            "output {index}: no direct feedthrough, so no input dependencies"
+            *deps,
+            feedthrough(row.name),
+            "output {index} ({}): its input dependencies",
+            row.name
         );
     }
     let initial = section("InitialUnknowns");
@@ -174,9 +185,9 @@ fn model_structure_lists_every_output_without_feedthrough() {
         for d in deps.split_whitespace() {
             let d: usize = d.parse().unwrap();
             let row = &VARIABLES[d - 1];
-            assert_eq!(
-                row.causality,
-                Causality::Parameter,
+            let sensor_input = feedthrough(VARIABLES[index - 1].name) == d.to_string();
+            assert!(
+                row.causality == Causality::Parameter || sensor_input,
                 "initial unknown {index} depends on {}: not a parameter",
                 row.name
             );

@@ -16,6 +16,7 @@ pub mod integrator;
 pub mod kinematics;
 pub mod linalg;
 pub mod model;
+pub mod names;
 pub mod params;
 pub mod planar;
 pub mod plant;
@@ -23,6 +24,7 @@ pub mod rnea;
 pub mod stiffness;
 
 pub use model::{Drive, Model, Momentum, StateLayout, Workspace};
+pub use names::NameError;
 pub use params::{ParamError, Params, StiffnessMode};
 pub use plant::{Inputs, Outputs, Plant, Snapshot, StepError};
 pub use stiffness::StiffnessMap;

@@ -86,6 +86,11 @@ pub struct Outputs {
     pub ee_y: f64,
     pub ee_vx: f64,
     pub ee_vy: f64,
+    /// The tip force sensor, N, inertial frame: the external force on the tip, that is the
+    /// scheduled impact while it acts (as `contact`) plus `F_ext`.
+    pub ee_fx: f64,
+    /// See `ee_fx`.
+    pub ee_fy: f64,
     pub momentum_px: f64,
     pub momentum_py: f64,
     pub momentum_l: f64,
@@ -376,6 +381,14 @@ impl Plant {
         (out.momentum_px, out.momentum_py, out.momentum_l) = (p.px, p.py, p.l);
         out.energy = model.energy_of_kinematics(ws, y, &self.drive);
         out.contact = Self::impact_active(&self.params.impact, self.time);
+        let impact = &self.params.impact;
+        let (fx, fy) = if out.contact {
+            (impact.fx, impact.fy)
+        } else {
+            (0.0, 0.0)
+        };
+        out.ee_fx = self.inputs.f_ext[0] + fx;
+        out.ee_fy = self.inputs.f_ext[1] + fy;
     }
 
     /// Everything needed to resume this plant bit for bit.

@@ -15,6 +15,9 @@ use thiserror::Error;
 use vsj_protocol::{command_field, state_field, COMMAND_FIELDS, STATE_FIELDS};
 pub use vsj_protocol::{Encoding, PolicyKind};
 
+pub mod realism;
+pub use realism::{Actuation, ContactSource, Sensing};
+
 /// A parsed and validated scenario file.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -32,6 +35,12 @@ pub struct Scenario {
     /// `[connections]`: which FMU variables feed which message fields
     #[serde(default)]
     pub connections: Connections,
+    /// `[sensing]`: noise, and the contact flag's source and delay, of what the controller receives
+    #[serde(default)]
+    pub sensing: Sensing,
+    /// `[actuation]`: command delay and stiffness rate limit of what reaches the FMU
+    #[serde(default)]
+    pub actuation: Actuation,
 }
 
 /// `[experiment]`.
@@ -45,13 +54,11 @@ pub struct Experiment {
     pub stop: f64,
     /// communication step, s
     pub step: f64,
-    /// seeds the run's random choices
-    #[serde(default = "default_seed")]
+    /// seeds every random choice of a run: the controller's optimiser (`soft_grasp.optimizer.seed`,
+    /// unless the settings give one), the sensing noise, and a sweep's draws. Default 0, the
+    /// optimiser's own default.
+    #[serde(default)]
     pub seed: u64,
-}
-
-fn default_seed() -> u64 {
-    1
 }
 
 /// `[fmu]`.
@@ -408,6 +415,8 @@ impl Scenario {
                 }
             }
         }
+        self.sensing.validate()?;
+        self.actuation.validate()?;
         let c = &self.connections;
         if c.joints == 0 {
             return Err(invalid(

@@ -21,6 +21,10 @@ pub struct Settings {
     pub soft_grasp: SoftGraspConfig,
     /// `[fixed]`
     pub fixed: FixedStiffnessConfig,
+    /// The run's seed (the orchestrator's `experiment.seed`): when given, it seeds every random
+    /// choice of the policies, replacing `soft_grasp.optimizer.seed`. A top-level key, so that the
+    /// optimiser's other settings keep the policy's defaults.
+    pub seed: Option<u64>,
 }
 
 impl Settings {
@@ -56,18 +60,17 @@ impl Settings {
     /// an ablation differs from soft-grasp in one thing only.
     pub fn policy(&self, kind: PolicyKind) -> Result<Box<dyn Policy + Send>> {
         let soft = |e| anyhow!("soft-grasp settings: {e}");
+        let mut soft_grasp = self.soft_grasp.clone();
+        if let Some(seed) = self.seed {
+            soft_grasp.optimizer.seed = seed;
+        }
         Ok(match kind {
-            PolicyKind::SoftGrasp => {
-                Box::new(SoftGrasp::new(self.soft_grasp.clone()).map_err(soft)?)
-            }
+            PolicyKind::SoftGrasp => Box::new(SoftGrasp::new(soft_grasp).map_err(soft)?),
             PolicyKind::CdeolocHeld => {
-                let mut config = self.soft_grasp.clone();
-                config.rollout.tail = RolloutTail::Held;
-                Box::new(SoftGrasp::new(config).map_err(soft)?)
+                soft_grasp.rollout.tail = RolloutTail::Held;
+                Box::new(SoftGrasp::new(soft_grasp).map_err(soft)?)
             }
-            PolicyKind::Switching => {
-                Box::new(SwitchingLaw::new(self.soft_grasp.clone()).map_err(soft)?)
-            }
+            PolicyKind::Switching => Box::new(SwitchingLaw::new(soft_grasp).map_err(soft)?),
             PolicyKind::Fixed => Box::new(
                 FixedStiffness::new(self.fixed.clone())
                     .map_err(|e| anyhow!("fixed settings: {e}"))?,
@@ -205,6 +208,16 @@ mod tests {
         }
         assert!(pending.configure("a/b", "", PolicyKind::SoftGrasp).is_err());
         assert!(pending.is_empty());
+    }
+
+    #[test]
+    fn the_top_level_seed_replaces_only_the_optimizers_seed() {
+        let plain = RunSettings::parse("", PolicyKind::SoftGrasp).unwrap();
+        let seeded = RunSettings::parse("seed = 9\n", PolicyKind::SoftGrasp).unwrap();
+        assert_eq!(seeded.settings.seed, Some(9));
+        assert_eq!(plain.settings.soft_grasp, seeded.settings.soft_grasp);
+        assert_eq!(plain.settings.soft_grasp.optimizer.generations, 3);
+        assert!(RunSettings::parse("seed = -1\n", PolicyKind::SoftGrasp).is_err());
     }
 
     #[test]

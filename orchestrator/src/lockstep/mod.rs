@@ -18,6 +18,7 @@ pub mod wiring;
 pub use recovery::{Recovery, Resume, Supervisor};
 pub use wiring::Wiring;
 
+use crate::channel::{Delays, Sensor};
 use crate::fmu::{Checkpoint, Slave};
 use crate::link::Controller;
 use crate::record::Trajectory;
@@ -33,6 +34,8 @@ pub struct Link<'a> {
     pub controller: &'a Controller,
     /// the FMU variables of its state and command fields
     pub wiring: &'a Wiring,
+    /// what the controller receives of the FMU outputs (`[sensing]`, [`crate::channel`])
+    pub sensor: &'a Sensor,
 }
 
 impl Link<'_> {
@@ -52,8 +55,15 @@ impl Link<'_> {
         request
     }
 
-    /// Rewrites `request` for step `k` at time `t` in place, reusing its vectors.
+    /// Rewrites `request` for step `k` at time `t` in place, reusing its vectors: as the controller
+    /// receives it, sensed (no delays: a run with delays does not resume).
     fn fill(&self, request: &mut StepRequest, k: usize, t: f64, values: &[f64]) {
+        self.fill_true(request, k, t, values);
+        self.sensor.sense(k, values, request);
+    }
+
+    /// [`Link::fill`] with the FMU's values as they are.
+    fn fill_true(&self, request: &mut StepRequest, k: usize, t: f64, values: &[f64]) {
         request.seq = k as u64;
         request.t = t;
         request.contact = self.wiring.contact(values);
@@ -130,6 +140,7 @@ impl Lockstep<'_> {
             resumes: vec![],
         });
         let mut request = link.map(|l| l.request(run_id, 0, e.start, e.step, &values));
+        let mut delays = Delays::new(scenario);
         macro_rules! abort {
             ($error:expr) => {{
                 let error = $error;
@@ -170,7 +181,10 @@ impl Lockstep<'_> {
             }
             let reply = match (link, request.as_mut()) {
                 (Some(link), Some(request)) => {
-                    link.fill(request, k, t, &values);
+                    link.fill_true(request, k, t, &values);
+                    delays.observe(request);
+                    link.sensor.sense(k, &values, request);
+                    delays.delay_contact(k, request);
                     match link.controller.step(request, link.wiring.joints()) {
                         Ok(reply) => Some(reply),
                         Err(err) if resuming => {
@@ -207,7 +221,13 @@ impl Lockstep<'_> {
             };
             trajectory.push(t, &values, reply.as_ref());
             let stepped = match (link, reply.as_ref()) {
-                (Some(link), Some(reply)) => link.wiring.apply(slave, reply),
+                (Some(link), Some(reply)) if !delays.is_stateful() => {
+                    link.wiring.apply(slave, reply)
+                }
+                (Some(link), Some(reply)) => match delays.actuate(reply) {
+                    Some(command) => link.wiring.apply(slave, &command),
+                    None => Ok(()),
+                },
                 _ => Ok(()),
             }
             .and_then(|_| slave.do_step(t, e.step));

@@ -20,6 +20,7 @@ pub use axes::{plan, policies, Axis, AxisKind, SweepError, Values, MISMATCH_NAME
 
 use crate::app::Network;
 use crate::case::{open_case, ControllerAt};
+use crate::controller_settings;
 use crate::fmu::{self, VarType};
 use crate::metrics::{self, Metrics};
 use crate::plots::{sweep_chart, SweepSeries};
@@ -33,7 +34,6 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
-use vsj_dynamics::params::Params;
 use zenoh::Session;
 
 /// `orchestrator sweep` options.
@@ -95,58 +95,26 @@ pub struct SweepOutcome {
     pub summary: serde_json::Value,
 }
 
-/// The controller's model for one run: the plant's values (the run's FMU overrides, else the
-/// controller's configured model) times the mismatch factors.
-fn controller_model(
-    configured: &Params,
-    overrides: &BTreeMap<String, ParameterValue>,
+/// The per-run settings text (controller::service::RunSettings) of one run: the shared
+/// [`controller_settings::for_run`] with the run's mismatch factors (a group name such as `link.m`
+/// scales every link), and its policy.
+fn run_settings(
+    scenario: &Scenario,
+    policy: PolicyKind,
     factors: &BTreeMap<&str, f64>,
-) -> Params {
-    let plant = |name: &str, fallback: f64| match overrides.get(name) {
-        Some(ParameterValue::Real(x)) => *x,
-        Some(ParameterValue::Integer(x)) => *x as f64,
-        _ => fallback,
-    };
-    let factor = |name: &str| factors.get(name).copied().unwrap_or(1.0);
-    let mut model = configured.clone();
-    model.base.m = plant("base.m", configured.base.m) * factor("base.m");
-    model.base.j = plant("base.J", configured.base.j) * factor("base.J");
-    for (i, link) in model.links.iter_mut().enumerate() {
-        link.m = plant(&format!("link[{}].m", i + 1), link.m) * factor("link.m");
-        link.j = plant(&format!("link[{}].J", i + 1), link.j) * factor("link.J");
-    }
-    model
-}
-
-/// The per-run settings text (controller::service::RunSettings) of one run.
-fn run_settings(scenario: &Scenario, policy: PolicyKind, model: Option<&Params>) -> Result<String> {
-    let mut table = scenario.controller.settings.clone();
+) -> Result<String> {
+    let links = scenario.connections.joints;
+    let factors: BTreeMap<String, f64> = factors
+        .iter()
+        .flat_map(|(name, f)| {
+            controller_settings::expand_group(name, links)
+                .into_iter()
+                .map(move |n| (n, *f))
+        })
+        .collect();
+    let mut table = controller_settings::for_run(scenario, &factors)?;
     table.insert("policy".into(), toml::Value::String(policy.name().into()));
-    if let Some(model) = model {
-        let soft = table
-            .entry("soft_grasp")
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
-            .as_table_mut()
-            .ok_or_else(|| anyhow!("controller.settings.soft_grasp is not a table"))?;
-        soft.insert("model".into(), toml::Value::try_from(model)?);
-    }
     Ok(toml::to_string(&table)?)
-}
-
-/// The controller's configured model: the scenario's `soft_grasp.model`, else the controller's default.
-fn configured_model(scenario: &Scenario) -> Result<Params> {
-    match scenario
-        .controller
-        .settings
-        .get("soft_grasp")
-        .and_then(|s| s.get("model"))
-    {
-        Some(model) => model
-            .clone()
-            .try_into()
-            .map_err(|e: toml::de::Error| anyhow!("controller.settings.soft_grasp.model: {e}")),
-        None => Ok(Params::default()),
-    }
 }
 
 /// One case, start to end, on a shared session, with its per-run settings if given. The FMU is
@@ -250,8 +218,9 @@ pub fn run(scenario_path: &Path, options: &SweepOptions) -> Result<SweepOutcome>
             policy: *policy,
         })
         .collect();
-    let configured = configured_model(&scenario)?;
-    let has_mismatch = axes.iter().any(|a| a.kind == AxisKind::Mismatch);
+    // The settings of the scenario itself (its mismatch, its model) are checked before any run.
+    controller_settings::for_run(&scenario, &BTreeMap::new())
+        .with_context(|| format!("{}", scenario_path.display()))?;
     std::fs::create_dir_all(&options.out)
         .with_context(|| format!("creating {}", options.out.display()))?;
 
@@ -286,7 +255,7 @@ pub fn run(scenario_path: &Path, options: &SweepOptions) -> Result<SweepOutcome>
         for k in 0..workers {
             let (jobs, next, results, bar) = (&jobs, &next, &results, &bar);
             let (scenario, session, prefix) = (&scenario, &session, &prefixes[k % prefixes.len()]);
-            let (configured, kinds) = (&configured, &kinds);
+            let kinds = &kinds;
             scope.spawn(move || loop {
                 let i = next.fetch_add(1, Ordering::Relaxed);
                 let Some(job) = jobs.get(i) else { break };
@@ -306,9 +275,7 @@ pub fn run(scenario_path: &Path, options: &SweepOptions) -> Result<SweepOutcome>
                             }
                         }
                     }
-                    let model = has_mismatch
-                        .then(|| controller_model(configured, &case.parameters, &factors));
-                    let settings = run_settings(&case, job.policy, model.as_ref())?;
+                    let settings = run_settings(&case, job.policy, &factors)?;
                     run_one(&case, session, &run_id, &settings)
                 })();
                 let result = RunResult {
@@ -389,12 +356,16 @@ mod tests {
     use super::*;
 
     #[test]
-    fn mismatch_scales_the_plants_values() {
-        let configured = Params::default();
-        let mut overrides = BTreeMap::new();
-        overrides.insert("base.m".to_string(), ParameterValue::Real(120.0));
+    fn a_group_mismatch_scales_every_link_of_the_plants_values() {
+        let text = "[experiment]\nstop = 1.0\nstep = 0.01\n[fmu]\npath = \"x.fmu\"\n\
+                    [parameters]\n\"base.m\" = 120.0\n";
+        let scenario = Scenario::parse(text, Path::new("s.toml")).unwrap();
         let factors = BTreeMap::from([("base.m", 0.5), ("link.J", 1.2)]);
-        let m = controller_model(&configured, &overrides, &factors);
+        let text = run_settings(&scenario, PolicyKind::SoftGrasp, &factors).unwrap();
+        let table: toml::Table = toml::from_str(&text).unwrap();
+        assert_eq!(table["policy"].as_str(), Some("soft-grasp"));
+        let m: vsj_dynamics::Params = table["soft_grasp"]["model"].clone().try_into().unwrap();
+        let configured = vsj_dynamics::Params::default();
         assert_eq!(m.base.m, 60.0);
         assert_eq!(m.base.j, configured.base.j);
         assert!(m
