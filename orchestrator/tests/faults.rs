@@ -29,7 +29,7 @@ const SCENARIO: &str = r#"
 start = 0.0
 stop = 3.0
 step = 0.01
-seed = 1
+seed = 0  # the seed of an external controller left at its default, so that the spawned baseline matches it
 
 [fmu]
 path = "target/fmu/vsj_space_manipulator.fmu"

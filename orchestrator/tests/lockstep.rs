@@ -332,8 +332,12 @@ fn info_lists_the_variables() {
         .skip_while(|l| !l.trim_start().starts_with("vr "))
         .skip(1)
         .collect();
-    assert_eq!(table.len(), 83, "{text}");
-    assert!(text.contains("base.omega") && text.contains("output"));
+    let described = std::fs::read_to_string(root().join("modelDescription/modelDescription.xml"))
+        .unwrap()
+        .matches("<ScalarVariable ")
+        .count();
+    assert_eq!(table.len(), described, "one line per variable: {text}");
+    assert!(text.contains("base.omega") && text.contains("output") && text.contains("ee.Fx"));
 }
 
 #[test]
