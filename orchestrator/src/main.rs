@@ -69,7 +69,7 @@ enum Command {
     Run {
         #[command(flatten)]
         args: RunArgs,
-        /// override the scenario's controller.policy (fixed or soft-grasp)
+        /// override the scenario's controller.policy (fixed, switching, cdeoloc-held or soft-grasp)
         #[arg(long)]
         policy: Option<PolicyKind>,
     },
@@ -112,7 +112,8 @@ enum Command {
         /// seed of the draws (default: the scenario's experiment.seed)
         #[arg(long)]
         seed: Option<u64>,
-        /// soft-grasp, fixed or both
+        /// a comma-separated list of policies (fixed, switching, cdeoloc-held, soft-grasp), both
+        /// (fixed,soft-grasp) or all
         #[arg(long, default_value = "both")]
         policy: String,
         /// concurrent runs, and the size of the spawned controller pool (default: the number of

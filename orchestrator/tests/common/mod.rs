@@ -13,6 +13,23 @@ pub fn root() -> PathBuf {
         .to_path_buf()
 }
 
+/// The text of a shipped scenario (`scenarios/{name}.toml`) for a copy written elsewhere: its
+/// relative `[fmu] path` (relative to `scenarios/`) made absolute.
+#[allow(dead_code)]
+pub fn shipped_scenario(name: &str) -> String {
+    let text = std::fs::read_to_string(root().join("scenarios").join(format!("{name}.toml")))
+        .expect("a shipped scenario");
+    let relative = "path = \"../target/fmu/";
+    assert!(
+        text.contains(relative),
+        "scenarios/{name}.toml: the fmu path moved"
+    );
+    text.replace(
+        relative,
+        &format!("path = \"{}/target/fmu/", root().display()),
+    )
+}
+
 /// controller-svc, built next to the orchestrator binary.
 pub fn controller_binary() -> PathBuf {
     let path = PathBuf::from(env!("CARGO_BIN_EXE_orchestrator")).with_file_name("controller-svc");
