@@ -9,6 +9,7 @@
 
 pub mod app;
 pub mod bench;
+pub mod benchmark;
 pub mod case;
 pub mod dashboard;
 pub mod fmu;
@@ -21,6 +22,7 @@ pub mod monitor;
 pub mod plots;
 pub mod process;
 pub mod record;
+pub mod shard;
 /// Scenario files live in their own crate, so that other tools (and the fuzzer) can parse them.
 pub use vsj_scenario as scenario;
 pub mod stdout;

@@ -3,8 +3,8 @@
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use orchestrator::app::{self, ControllerMode, Network};
-use orchestrator::{outln, stdout};
 use orchestrator::dashboard::Beside;
+use orchestrator::{outln, stdout};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use vsj_protocol::PolicyKind;
@@ -121,6 +121,44 @@ enum Command {
         /// output directory (default results/<scenario>/sweep)
         #[arg(long)]
         out: Option<PathBuf>,
+    },
+    /// Run every policy on every scenario of a held-out suite (benchmarks/held-out.toml), over a
+    /// pool of controllers -> DIR/runs/*.csv, DIR/benchmark.{csv,json}, DIR/box-*.png
+    /// (docs/benchmark.md)
+    Benchmark {
+        /// suite file (TOML)
+        suite: PathBuf,
+        /// the policies, comma-separated, fixed among them (default: all)
+        #[arg(long, value_delimiter = ',')]
+        policies: Option<Vec<PolicyKind>>,
+        /// output directory (default results/benchmark-<suite>)
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// run only the scenarios i with i mod N = I (0-based); merge the shards with
+        /// `orchestrator merge`
+        #[arg(long, value_name = "I/N")]
+        shard: Option<orchestrator::shard::Shard>,
+        /// only the first N scenarios of the suite
+        #[arg(long, value_name = "N")]
+        limit: Option<usize>,
+        /// concurrent runs, and the size of the spawned controller pool (default: the number of
+        /// cores; with --connect: the pool members found through the router)
+        #[arg(long)]
+        workers: Option<usize>,
+        /// with --connect (a Zenoh router) or --zenoh-config: use the controller pool reachable
+        /// there and spawn none
+        #[command(flatten)]
+        zenoh: ZenohArgs,
+    },
+    /// Combine the output directories of `benchmark --shard I/N` (all N of them) into one: the
+    /// same files an unsharded benchmark writes
+    Merge {
+        /// the shards' --out directories
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// output directory
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Show an FMU's model description: FMI version, interfaces, capabilities, variables
     Info { fmu: PathBuf },
@@ -262,6 +300,70 @@ fn run() -> Result<()> {
                 outcome.wall_s,
                 out.display()
             );
+        }
+        Command::Benchmark {
+            suite,
+            policies,
+            out,
+            shard,
+            limit,
+            workers,
+            zenoh,
+        } => {
+            use orchestrator::benchmark;
+            let out = out.unwrap_or_else(|| {
+                PathBuf::from("results").join(format!(
+                    "benchmark-{}",
+                    orchestrator::scenario::Scenario::name(&suite)
+                ))
+            });
+            let options = benchmark::BenchmarkOptions {
+                policies: policies.unwrap_or_else(|| PolicyKind::ALL.to_vec()),
+                out: out.clone(),
+                shard: shard.unwrap_or(orchestrator::shard::Shard::ALL),
+                limit,
+                workers,
+                net: Network {
+                    run: String::new(),
+                    zenoh,
+                    dashboard: None,
+                },
+                show_progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+            };
+            let outcome = benchmark::run(&suite, &options)?;
+            let s = &outcome.speed;
+            eprintln!(
+                "{} runs ({} already recorded, {} failed) on {} workers: wall {:.1} s, compute bound {:.1} s \
+                 (CPU {:.1} s / {} cores), wall/bound {}",
+                outcome.ran,
+                outcome.skipped,
+                outcome.failed,
+                s["workers"],
+                s["wall_s"].as_f64().unwrap_or(0.0),
+                s["bound_s"].as_f64().unwrap_or(0.0),
+                s["cpu_s"].as_f64().unwrap_or(0.0),
+                s["cores"],
+                s["wall_over_bound"].as_f64().map_or("-".into(), |r| format!("{r:.2}")),
+            );
+            match &outcome.summary {
+                Some(summary) => {
+                    outln!("{}", serde_json::to_string_pretty(&summary["policies"])?)?;
+                    eprintln!("results in {}", out.display());
+                }
+                None => eprintln!(
+                    "shard {} in {}; combine all shards with orchestrator merge",
+                    options.shard,
+                    out.display()
+                ),
+            }
+        }
+        Command::Merge { dirs, out } => {
+            let merged = orchestrator::benchmark::merge::run(&dirs, &out)?;
+            outln!(
+                "{}",
+                serde_json::to_string_pretty(&merged.summary["policies"])?
+            )?;
+            eprintln!("{} runs merged into {}", merged.runs, out.display());
         }
         Command::Info { fmu } => stdout::write(&orchestrator::info::render(
             &orchestrator::fmu::describe(&fmu)?,

@@ -29,7 +29,7 @@ pub(crate) fn ensure_font() -> Result<()> {
     .map_err(|e| anyhow!(e))
 }
 
-const COLORS: [RGBColor; 4] = [
+pub(crate) const COLORS: [RGBColor; 4] = [
     RGBColor(200, 40, 40),
     RGBColor(30, 90, 200),
     RGBColor(20, 150, 60),

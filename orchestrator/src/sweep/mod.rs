@@ -119,7 +119,11 @@ fn controller_model(
 }
 
 /// The per-run settings text (controller::service::RunSettings) of one run.
-fn run_settings(scenario: &Scenario, policy: PolicyKind, model: Option<&Params>) -> Result<String> {
+pub(crate) fn run_settings(
+    scenario: &Scenario,
+    policy: PolicyKind,
+    model: Option<&Params>,
+) -> Result<String> {
     let mut table = scenario.controller.settings.clone();
     table.insert("policy".into(), toml::Value::String(policy.name().into()));
     if let Some(model) = model {

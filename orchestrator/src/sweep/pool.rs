@@ -81,6 +81,11 @@ impl Pool {
         })
     }
 
+    /// The process id of each spawned member, in prefix order; empty for a remote pool.
+    pub fn member_pids(&self) -> Vec<u32> {
+        self._children.iter().map(|c| c.child.id()).collect()
+    }
+
     /// Whether the pool is controllers that serve every run (found remotely, with no prefix).
     pub fn serves_all(&self) -> bool {
         self.prefixes.first().is_some_and(String::is_empty)

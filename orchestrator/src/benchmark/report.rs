@@ -1,0 +1,409 @@
+//! What a benchmark writes, computed only from the run records on disk (`runs/*.json`), so that
+//! an unsharded run, a resumed one and `orchestrator merge` of shards write the same bytes:
+//! `benchmark.csv` (one row per scenario x policy), `benchmark.json` (per policy: the median and
+//! bootstrap interval of each metric's ratio to `fixed`, win rates, failures) and
+//! `box-<metric>.png`.
+
+use super::stats::{bootstrap_median, win_rate, Interval};
+use super::suite::SuiteFile;
+use crate::metrics::Metric;
+use crate::plots::{ensure_font, COLORS};
+use anyhow::{anyhow, Context, Result};
+use plotters::prelude::*;
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use vsj_protocol::PolicyKind;
+
+/// The interval's level.
+pub const LEVEL: f64 = 0.95;
+
+/// What a benchmark directory holds (`manifest.json`): the same for every shard of one study but
+/// for `shard`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// the suite file's settings
+    pub suite: SuiteFile,
+    /// scenarios run: the suite's, or fewer with `--limit`
+    pub scenarios: usize,
+    /// the policies, in report order
+    pub policies: Vec<PolicyKind>,
+    /// the names of the drawn values
+    pub draw_names: Vec<String>,
+    /// this directory's part of the study
+    pub shard: crate::shard::Shard,
+}
+
+impl Manifest {
+    /// The manifest of the whole study (what `merge` writes).
+    pub fn whole(&self) -> Manifest {
+        Manifest {
+            shard: crate::shard::Shard::ALL,
+            ..self.clone()
+        }
+    }
+}
+
+/// One finished run (`runs/<name>.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Record {
+    /// the scenario's index in the suite
+    pub scenario: usize,
+    /// its seed
+    pub seed: u64,
+    /// the policy
+    pub policy: PolicyKind,
+    /// its drawn values, in the manifest's `draw_names` order
+    pub draws: Vec<f64>,
+    /// the SPEC §5 metrics in `Metric::ALL` order (None: not computed); None if the run failed
+    pub metrics: Option<Vec<Option<f64>>>,
+    /// why the run failed
+    pub error: Option<String>,
+    /// s, FMU load to the last step
+    pub wall_s: f64,
+    /// s of CPU: the orchestrator's worker thread and the run's controller process
+    pub cpu_s: Option<f64>,
+}
+
+impl Record {
+    /// The value of `metric`, NaN if absent.
+    pub fn value(&self, metric: Metric) -> f64 {
+        let i = Metric::ALL.iter().position(|m| *m == metric).unwrap_or(0);
+        self.metrics
+            .as_ref()
+            .and_then(|m| m.get(i).copied().flatten())
+            .unwrap_or(f64::NAN)
+    }
+}
+
+/// The base name of a run's files under `runs/`.
+pub fn run_name(scenario: usize, policy: PolicyKind) -> String {
+    format!("s{scenario:05}-{policy}")
+}
+
+/// The record of a run, if it is on disk and readable.
+pub fn read_record(runs: &Path, scenario: usize, policy: PolicyKind) -> Option<Record> {
+    let path = runs.join(format!("{}.json", run_name(scenario, policy)));
+    let text = std::fs::read_to_string(path).ok()?;
+    serde_json::from_str(&text).ok()
+}
+
+/// Writes `bytes` to `path` whole or not at all (a file beside it, then a rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension("part");
+    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))
+}
+
+/// The records of every run of the study, by (scenario, policy); None where a run is missing.
+pub fn collect(runs: &Path, manifest: &Manifest) -> Vec<(usize, PolicyKind, Option<Record>)> {
+    (0..manifest.scenarios)
+        .filter(|&i| manifest.shard.owns(i))
+        .flat_map(|i| manifest.policies.iter().map(move |p| (i, *p)))
+        .map(|(i, p)| (i, p, read_record(runs, i, p)))
+        .collect()
+}
+
+/// `value / fixed` of one scenario, NaN when either is missing or `fixed` is 0.
+fn ratio(value: f64, fixed: f64) -> f64 {
+    if fixed == 0.0 || !fixed.is_finite() {
+        f64::NAN
+    } else {
+        value / fixed
+    }
+}
+
+fn cell(v: f64) -> String {
+    if v.is_nan() {
+        String::new()
+    } else {
+        v.to_string()
+    }
+}
+
+/// A study's records, complete: indexed by scenario, then policy.
+pub struct Table<'a> {
+    manifest: &'a Manifest,
+    by_scenario: BTreeMap<usize, BTreeMap<PolicyKind, &'a Record>>,
+}
+
+impl<'a> Table<'a> {
+    /// The table of `records`.
+    pub fn new(manifest: &'a Manifest, records: &'a [Record]) -> Self {
+        let mut by_scenario: BTreeMap<usize, BTreeMap<PolicyKind, &Record>> = BTreeMap::new();
+        for r in records {
+            by_scenario
+                .entry(r.scenario)
+                .or_default()
+                .insert(r.policy, r);
+        }
+        Self {
+            manifest,
+            by_scenario,
+        }
+    }
+
+    /// `policy`'s value of `metric` in each scenario (NaN where it failed).
+    fn values(&self, policy: PolicyKind, metric: Metric) -> Vec<f64> {
+        self.by_scenario
+            .values()
+            .map(|runs| runs.get(&policy).map_or(f64::NAN, |r| r.value(metric)))
+            .collect()
+    }
+
+    /// `policy`'s ratio to fixed of `metric` in each scenario.
+    fn ratios(&self, policy: PolicyKind, metric: Metric) -> Vec<f64> {
+        self.values(policy, metric)
+            .into_iter()
+            .zip(self.values(PolicyKind::Fixed, metric))
+            .map(|(v, f)| ratio(v, f))
+            .collect()
+    }
+
+    /// `benchmark.csv`.
+    pub fn write_csv(&self, path: &Path) -> Result<()> {
+        let mut w = csv::Writer::from_writer(vec![]);
+        let mut header: Vec<String> = vec!["scenario".into(), "seed".into(), "policy".into()];
+        header.extend(self.manifest.draw_names.iter().cloned());
+        header.extend(Metric::ALL.iter().map(|m| m.name().to_string()));
+        header.extend(Metric::ALL.iter().map(|m| format!("ratio.{}", m.name())));
+        header.push("error".into());
+        w.write_record(&header)?;
+        for runs in self.by_scenario.values() {
+            let fixed = runs.get(&PolicyKind::Fixed);
+            for policy in &self.manifest.policies {
+                let Some(r) = runs.get(policy) else { continue };
+                let mut row = vec![
+                    r.scenario.to_string(),
+                    r.seed.to_string(),
+                    policy.to_string(),
+                ];
+                row.extend(r.draws.iter().map(|v| v.to_string()));
+                row.extend(Metric::ALL.iter().map(|m| cell(r.value(*m))));
+                row.extend(
+                    Metric::ALL
+                        .iter()
+                        .map(|m| cell(ratio(r.value(*m), fixed.map_or(f64::NAN, |f| f.value(*m))))),
+                );
+                row.push(r.error.clone().unwrap_or_default());
+                w.write_record(&row)?;
+            }
+        }
+        let bytes = w.into_inner().map_err(|e| anyhow!("{e}"))?;
+        write_atomic(path, &bytes)
+    }
+
+    /// `benchmark.json`.
+    pub fn summary(&self) -> serde_json::Value {
+        let m = self.manifest;
+        let report = &m.suite.report;
+        let mut policies = serde_json::Map::new();
+        for policy in &m.policies {
+            let runs = self
+                .by_scenario
+                .values()
+                .filter(|r| r.contains_key(policy))
+                .count();
+            let failed = self
+                .by_scenario
+                .values()
+                .filter_map(|r| r.get(policy))
+                .filter(|r| r.error.is_some())
+                .count();
+            let mut medians = serde_json::Map::new();
+            let mut ratios = serde_json::Map::new();
+            for (k, metric) in Metric::ALL.iter().enumerate() {
+                medians.insert(
+                    metric.name().into(),
+                    json!(vsj_metrics::stats::median(&self.values(*policy, *metric))),
+                );
+                // One bootstrap stream per (policy, metric), whatever else the study runs.
+                let p = PolicyKind::ALL
+                    .iter()
+                    .position(|q| q == policy)
+                    .unwrap_or(0);
+                let stream = (p * Metric::ALL.len() + k) as u64;
+                let interval: Option<Interval> = bootstrap_median(
+                    &self.ratios(*policy, *metric),
+                    report.resamples,
+                    LEVEL,
+                    report.seed,
+                    stream,
+                );
+                ratios.insert(metric.name().into(), json!(interval));
+            }
+            let mut wins = serde_json::Map::new();
+            for other in m.policies.iter().filter(|o| *o != policy) {
+                let by_metric: serde_json::Map<String, serde_json::Value> = Metric::ALL
+                    .iter()
+                    .map(|metric| {
+                        let pairs = self
+                            .values(*policy, *metric)
+                            .into_iter()
+                            .zip(self.values(*other, *metric));
+                        (metric.name().to_string(), json!(win_rate(pairs)))
+                    })
+                    .collect();
+                wins.insert(other.to_string(), serde_json::Value::Object(by_metric));
+            }
+            policies.insert(
+                policy.to_string(),
+                json!({
+                    "runs": runs,
+                    "failed": failed,
+                    "median": medians,
+                    "ratio_to_fixed": ratios,
+                    "win_rate": wins,
+                }),
+            );
+        }
+        let seeds = m.suite.suite.seed..m.suite.suite.seed + m.scenarios as u64;
+        json!({
+            "suite": m.suite,
+            "scenarios": m.scenarios,
+            "seeds": [seeds.start, seeds.end],
+            "policies_run": m.policies,
+            "runs": self.by_scenario.values().map(BTreeMap::len).sum::<usize>(),
+            "failed": self.by_scenario.values().flat_map(|r| r.values()).filter(|r| r.error.is_some()).count(),
+            "statistics": {
+                "ratio": "per scenario, the policy's metric over fixed's; scenarios where either failed or fixed's is 0 are left out",
+                "interval": {"level": LEVEL, "method": "percentile bootstrap of the median", "resamples": report.resamples, "seed": report.seed},
+                "win_rate": "share of the scenarios both ran where the policy's metric is lower than the other's; a tie counts one half",
+            },
+            "policies": policies,
+        })
+    }
+
+    /// `box-<metric>.png`: per policy, the metric's values and their ratio to fixed.
+    pub fn write_plots(&self, dir: &Path) -> Result<Vec<PathBuf>> {
+        ensure_font()?;
+        let mut written = vec![];
+        for metric in Metric::ALL {
+            let path = dir.join(format!("box-{}.png", metric.name()));
+            let values: Vec<(String, Vec<f64>)> = self
+                .manifest
+                .policies
+                .iter()
+                .map(|p| (p.to_string(), self.values(*p, metric)))
+                .collect();
+            let ratios: Vec<(String, Vec<f64>)> = self
+                .manifest
+                .policies
+                .iter()
+                .filter(|p| **p != PolicyKind::Fixed)
+                .map(|p| (p.to_string(), self.ratios(*p, metric)))
+                .collect();
+            {
+                let root = BitMapBackend::new(&path, (1000, 420)).into_drawing_area();
+                root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+                let areas = root.split_evenly((1, 2));
+                box_panel(
+                    &areas[0],
+                    &format!("{metric}"),
+                    &format!("[{}]", metric.unit()),
+                    &values,
+                )?;
+                box_panel(&areas[1], "ratio to fixed", "ratio", &ratios)?;
+                root.present()
+                    .map_err(|e| anyhow!("{}: {e}", path.display()))?;
+            }
+            written.push(path);
+        }
+        Ok(written)
+    }
+}
+
+/// A drawing result as ours.
+fn e<T, E: std::fmt::Debug>(result: std::result::Result<T, E>) -> Result<()> {
+    result.map(|_| ()).map_err(|e| anyhow!("{e:?}"))
+}
+
+/// One box per group: the quartiles, the median, and whiskers to the furthest values within 1.5
+/// interquartile ranges; values beyond them as dots.
+fn box_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    y_label: &str,
+    groups: &[(String, Vec<f64>)],
+) -> Result<()> {
+    let q = vsj_metrics::stats::quantile;
+    let finite: Vec<(&String, Vec<f64>)> = groups
+        .iter()
+        .map(|(g, v)| (g, v.iter().copied().filter(|x| x.is_finite()).collect()))
+        .collect();
+    let all: Vec<f64> = finite.iter().flat_map(|(_, v)| v.iter().copied()).collect();
+    if all.is_empty() {
+        return Ok(());
+    }
+    let lo = all.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = all.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let pad = ((hi - lo) * 0.08).max(1e-9 + hi.abs() * 0.05);
+    let names: Vec<String> = finite.iter().map(|(g, _)| g.to_string()).collect();
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(30)
+        .y_label_area_size(70)
+        .build_cartesian_2d(-0.5..(finite.len() as f64 - 0.5), (lo - pad)..(hi + pad))
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .configure_mesh()
+        .x_labels(finite.len().max(1))
+        .x_label_formatter(&|x| {
+            let i = x.round();
+            if (x - i).abs() < 1e-6 && i >= 0.0 {
+                names.get(i as usize).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
+        })
+        .y_desc(y_label)
+        .disable_x_mesh()
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    for (i, (_, v)) in finite.iter().enumerate() {
+        let (Some(q1), Some(q2), Some(q3)) = (q(v, 0.25), q(v, 0.5), q(v, 0.75)) else {
+            continue;
+        };
+        let color = COLORS[i % COLORS.len()];
+        let x = i as f64;
+        let w = 0.25;
+        let reach = 1.5 * (q3 - q1);
+        let inside: Vec<f64> = v
+            .iter()
+            .copied()
+            .filter(|y| *y >= q1 - reach && *y <= q3 + reach)
+            .collect();
+        let low = inside.iter().copied().fold(q1, f64::min);
+        let high = inside.iter().copied().fold(q3, f64::max);
+        e(chart.draw_series([Rectangle::new(
+            [(x - w, q1), (x + w, q3)],
+            color.mix(0.25).filled(),
+        )]))?;
+        e(chart.draw_series([Rectangle::new(
+            [(x - w, q1), (x + w, q3)],
+            color.stroke_width(2),
+        )]))?;
+        e(chart.draw_series([PathElement::new(
+            vec![(x - w, q2), (x + w, q2)],
+            color.stroke_width(3),
+        )]))?;
+        for (from, to) in [(q1, low), (q3, high)] {
+            e(chart.draw_series([PathElement::new(
+                vec![(x, from), (x, to)],
+                color.stroke_width(1),
+            )]))?;
+            e(chart.draw_series([PathElement::new(
+                vec![(x - w / 2.0, to), (x + w / 2.0, to)],
+                color.stroke_width(1),
+            )]))?;
+        }
+        e(chart.draw_series(
+            v.iter()
+                .filter(|y| **y < low || **y > high)
+                .map(|y| Circle::new((x, *y), 3, color.filled())),
+        ))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,625 @@
+//! `orchestrator benchmark` and `orchestrator merge` as a user runs them: the built binaries over
+//! real Zenoh on loopback (spawned controllers on free ports), every process started here stopped
+//! here by its PID, every wait bounded. The suites are small copies of benchmarks/held-out.toml
+//! with the realism tables and the mismatch switched off (main's controller does not read them yet).
+
+mod common;
+
+use common::{root, wait_exit, Proc};
+use std::collections::BTreeMap;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+struct Finished {
+    ok: bool,
+    stderr: String,
+}
+
+fn spawn(args: &[&str]) -> Proc {
+    Proc(
+        Command::new(env!("CARGO_BIN_EXE_orchestrator"))
+            .args(args)
+            .current_dir(root())
+            .env("RUST_BACKTRACE", "0")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    )
+}
+
+fn finish(mut child: Proc, limit: Duration, what: &str) -> Finished {
+    let mut stderr = child.0.stderr.take().unwrap();
+    let reader = std::thread::spawn(move || {
+        let mut text = String::new();
+        let _ = stderr.read_to_string(&mut text);
+        text
+    });
+    let status = wait_exit(&mut child, limit, what);
+    Finished {
+        ok: status.success(),
+        stderr: reader.join().unwrap(),
+    }
+}
+
+/// Runs the orchestrator with `args`; kills it if it is not done within `limit`.
+fn orchestrator(args: &[&str], limit: Duration) -> Finished {
+    finish(
+        spawn(args),
+        limit,
+        &format!("orchestrator {args:?} did not finish"),
+    )
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("vsj-bench-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A suite of `scenarios` in `dir`: the shipped suite's draws (plus `extra` under
+/// [draws.parameters]), realism and mismatch off, over a copy of the base scenario whose FMU path
+/// is absolute.
+fn suite(dir: &Path, scenarios: usize, extra: &str) -> PathBuf {
+    let fmu = root().join("target/fmu/vsj_space_manipulator.fmu");
+    assert!(fmu.exists(), "run cargo xtask fmu first");
+    let base = std::fs::read_to_string(root().join("scenarios/benchmark-base.toml"))
+        .unwrap()
+        .replace(
+            "\"target/fmu/vsj_space_manipulator.fmu\"",
+            &format!("{:?}", fmu.display().to_string()),
+        );
+    std::fs::write(dir.join("base.toml"), base).unwrap();
+    let text = std::fs::read_to_string(root().join("benchmarks/held-out.toml"))
+        .unwrap()
+        .replace("enabled = true", "enabled = false")
+        .replace("scenarios = 200", &format!("scenarios = {scenarios}"))
+        .replace("\"../scenarios/benchmark-base.toml\"", "\"base.toml\"")
+        .replace(
+            "[draws.parameters]\n",
+            &format!("[draws.parameters]\n{extra}"),
+        );
+    let path = dir.join("suite.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// A CSV as a list of column -> cell maps, and its header.
+fn read_csv(path: &Path) -> (Vec<String>, Vec<BTreeMap<String, String>>) {
+    let mut reader = csv::Reader::from_path(path).unwrap();
+    let header: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
+    let rows = reader
+        .records()
+        .map(|r| {
+            header
+                .iter()
+                .cloned()
+                .zip(r.unwrap().iter().map(String::from))
+                .collect()
+        })
+        .collect();
+    (header, rows)
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn is_png(path: &Path) -> bool {
+    std::fs::read(path)
+        .map(|b| b.len() > 1000 && b.starts_with(b"\x89PNG"))
+        .unwrap_or(false)
+}
+
+const METRICS: [&str; 5] = [
+    "peak_base_rate",
+    "base_rate_p2p",
+    "residual_base_osc",
+    "joint_rate_rms",
+    "max_stiffness_rate",
+];
+
+/// The median of a sample, computed here (not with the orchestrator's code).
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
+}
+
+fn number(row: &BTreeMap<String, String>, column: &str) -> Option<f64> {
+    row[column].parse().ok()
+}
+
+#[test]
+fn held_out_seeds_are_disjoint_from_the_tuning_seeds() {
+    let text = std::fs::read_to_string(root().join("benchmarks/held-out.toml")).unwrap();
+    let file: orchestrator::benchmark::suite::SuiteFile = toml::from_str(&text).unwrap();
+    let (seed, n) = (file.suite.seed, file.suite.scenarios as u64);
+    assert!(n >= 200, "the held-out suite has {n} scenarios");
+    // Every seed any shipped scenario tunes or runs with, and the defaults (0, and 1 when unset).
+    let mut tuning = vec![0u64, 1];
+    for entry in std::fs::read_dir(root().join("scenarios")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.file_name().unwrap() == "benchmark-base.toml" {
+            continue; // its seed is replaced by every scenario's
+        }
+        let scenario: toml::Table =
+            toml::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        let s = scenario["experiment"]
+            .get("seed")
+            .map_or(1, |s| s.as_integer().unwrap() as u64);
+        tuning.push(s);
+    }
+    for s in tuning {
+        assert!(
+            !(seed..seed + n).contains(&s),
+            "tuning seed {s} is in the suite's [{seed}, {})",
+            seed + n
+        );
+    }
+    // The shipped suite draws what issue 11 asks for, with the mismatch and the realism on.
+    let impact = file.draws.impact.as_ref().unwrap();
+    assert_eq!(impact.magnitude, [10.0, 60.0]);
+    assert_eq!(impact.direction_deg[1] - impact.direction_deg[0], 360.0);
+    assert_eq!(file.draws.parameters["impact.duration"], [0.05, 0.2]);
+    for name in ["impact.t0", "init.q[1]", "init.q[2]"] {
+        assert!(file.draws.parameters.contains_key(name), "{name} not drawn");
+    }
+    assert!(file.mismatch.enabled && file.mismatch.spread == 0.2);
+    assert!(file.sensing.enabled && file.sensing.table.contains_key("noise"));
+    assert!(file.report.resamples >= 2000);
+    // Every physical parameter of the FMU (base.*, link[i].*, joint[i].*, vsj.*) is mismatched.
+    let described =
+        orchestrator::fmu::describe(&root().join("target/fmu/vsj_space_manipulator.fmu")).unwrap();
+    let physical: Vec<&str> = described
+        .variables
+        .iter()
+        .filter(|v| v.causality == orchestrator::fmu::Causality::Parameter)
+        .map(|v| v.name.as_str())
+        .filter(|n| {
+            ["base.", "link[", "joint[", "vsj."]
+                .iter()
+                .any(|p| n.starts_with(p))
+        })
+        .collect();
+    assert!(physical.len() >= 20);
+    for name in &physical {
+        assert!(
+            file.mismatch.parameters.iter().any(|p| p == name),
+            "{name} is not mismatched"
+        );
+    }
+}
+
+#[test]
+fn scenario_i_is_a_pure_function_of_the_suite_seed_and_i() {
+    use orchestrator::benchmark::suite::Suite;
+    let dir = temp_dir("draws");
+    let path = suite(&dir, 50, "");
+    // Mismatch on: the factors go to the controller's settings (a free table on main too).
+    let text = std::fs::read_to_string(&path).unwrap().replacen(
+        "[mismatch]\nenabled = false",
+        "[mismatch]\nenabled = true",
+        1,
+    );
+    std::fs::write(&path, text).unwrap();
+    let a = Suite::load(&path).unwrap();
+    let b = Suite::load(&path).unwrap();
+    let names = a.draw_names();
+    assert_eq!(names[0], "impact.magnitude");
+    assert!(names.iter().any(|n| n == "mismatch.vsj.ks"));
+    // Scenario 37 alone (as its shard would draw it) equals scenario 37 drawn after all others.
+    let late = b.case(37).unwrap();
+    let all: Vec<_> = (0..50).map(|i| a.case(i).unwrap()).collect();
+    assert_eq!(all[37].draws, late.draws);
+    assert_eq!(all[37].scenario, late.scenario);
+    for (i, case) in all.iter().enumerate() {
+        assert_eq!(case.seed, 1_000_000 + i as u64);
+        assert_eq!(case.scenario.experiment.seed, case.seed);
+        let d: BTreeMap<&str, f64> = names
+            .iter()
+            .map(String::as_str)
+            .zip(case.draws.iter().copied())
+            .collect();
+        assert!((10.0..=60.0).contains(&d["impact.magnitude"]));
+        assert!((0.05..=0.2).contains(&d["impact.duration"]));
+        let p = &case.scenario.parameters;
+        let real = |n: &str| match p[n] {
+            orchestrator::scenario::ParameterValue::Real(x) => x,
+            ref other => panic!("{n} = {other:?}"),
+        };
+        let (fx, fy) = (real("impact.Fx"), real("impact.Fy"));
+        assert!(((fx * fx + fy * fy).sqrt() - d["impact.magnitude"]).abs() < 1e-9);
+        assert_eq!(real("init.q[2]"), d["init.q[2]"]);
+        let mismatch = case.scenario.controller.settings["mismatch"]
+            .as_table()
+            .unwrap();
+        assert_eq!(mismatch.len(), 26);
+        let ks = mismatch["vsj.ks"].as_float().unwrap();
+        assert!((0.8..=1.2).contains(&ks) && ks == d["mismatch.vsj.ks"]);
+    }
+    // The draws differ between scenarios and cover the circle.
+    assert_ne!(all[0].draws, all[1].draws);
+    let directions: Vec<f64> = all.iter().map(|c| c.draws[1]).collect();
+    assert!(directions.iter().any(|d| *d < 90.0) && directions.iter().any(|d| *d > 270.0));
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// Where the statistics of `benchmark.json` come from: the rows of `benchmark.csv`, recomputed here.
+fn check_statistics(out: &Path, policy: &str) {
+    let (_, rows) = read_csv(&out.join("benchmark.csv"));
+    let summary = json(&out.join("benchmark.json"));
+    let by = |p: &str| -> BTreeMap<String, BTreeMap<String, String>> {
+        rows.iter()
+            .filter(|r| r["policy"] == p)
+            .map(|r| (r["scenario"].clone(), r.clone()))
+            .collect()
+    };
+    let (mine, fixed) = (by(policy), by("fixed"));
+    for metric in ["base_rate_p2p", "joint_rate_rms", "peak_base_rate"] {
+        // The median ratio: from the two policies' metric columns, not the ratio column.
+        let ratios: Vec<f64> = mine
+            .iter()
+            .filter_map(|(s, r)| Some(number(r, metric)? / number(&fixed[s], metric)?))
+            .collect();
+        assert!(!ratios.is_empty());
+        let entry = &summary["policies"][policy]["ratio_to_fixed"][metric];
+        let reported = entry["median"].as_f64().unwrap();
+        assert!(
+            (reported - median(ratios.clone())).abs() <= 1e-12 * reported.abs(),
+            "{metric}: {reported} vs {}",
+            median(ratios.clone())
+        );
+        assert_eq!(entry["n"].as_u64().unwrap() as usize, ratios.len());
+        let (lo, hi) = (entry["lo"].as_f64().unwrap(), entry["hi"].as_f64().unwrap());
+        let (min, max) = ratios
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), r| (a.min(*r), b.max(*r)));
+        assert!(
+            min <= lo && lo <= reported && reported <= hi && hi <= max,
+            "{entry}"
+        );
+        // The win rate against fixed: the share of scenarios where the policy's metric is lower.
+        let pairs: Vec<(f64, f64)> = mine
+            .iter()
+            .filter_map(|(s, r)| Some((number(r, metric)?, number(&fixed[s], metric)?)))
+            .collect();
+        let wins = pairs
+            .iter()
+            .map(|(a, b)| {
+                if a < b {
+                    1.0
+                } else if a == b {
+                    0.5
+                } else {
+                    0.0
+                }
+            })
+            .sum::<f64>()
+            / pairs.len() as f64;
+        assert_eq!(
+            summary["policies"][policy]["win_rate"]["fixed"][metric].as_f64(),
+            Some(wins),
+            "{metric}"
+        );
+        let against = summary["policies"]["fixed"]["win_rate"][policy][metric]
+            .as_f64()
+            .unwrap();
+        assert!((against - (1.0 - wins)).abs() < 1e-12);
+    }
+    // fixed's stiffness never moves: no ratio of the stiffness rate.
+    assert!(summary["policies"][policy]["ratio_to_fixed"]["max_stiffness_rate"].is_null());
+}
+
+#[test]
+fn a_reduced_suite_runs_records_its_failures_and_resumes() {
+    let dir = temp_dir("reduced");
+    // base.m drawn on [-60, 140]: a negative mass fails the FMU's initialization, so some runs fail.
+    let path = suite(&dir, 4, "\"base.m\" = [-60.0, 140.0]\n");
+    let out = dir.join("out");
+    let args = [
+        "benchmark",
+        path.to_str().unwrap(),
+        "--policies",
+        "fixed,soft-grasp",
+        "--workers",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let done = orchestrator(&args, Duration::from_secs(120));
+    assert!(done.ok, "{}", done.stderr);
+    // One line per finished run (stderr is no terminal), and the speed at the end.
+    assert_eq!(done.stderr.matches("] s0000").count(), 8, "{}", done.stderr);
+    assert!(done.stderr.contains("wall/bound"), "{}", done.stderr);
+
+    let (header, rows) = read_csv(&out.join("benchmark.csv"));
+    assert_eq!(rows.len(), 8);
+    for column in [
+        "scenario",
+        "seed",
+        "policy",
+        "impact.magnitude",
+        "base.m",
+        "init.q[1]",
+        "error",
+    ]
+    .into_iter()
+    .chain(METRICS)
+    {
+        assert!(header.iter().any(|h| h == column), "no column {column}");
+    }
+    let failed: Vec<_> = rows.iter().filter(|r| !r["error"].is_empty()).collect();
+    assert!(
+        !failed.is_empty() && failed.len() < rows.len(),
+        "draw a mix of failures"
+    );
+    for r in &rows {
+        let mass: f64 = r["base.m"].parse().unwrap();
+        assert_eq!(mass <= 0.0, !r["error"].is_empty(), "{r:?}");
+        assert_eq!(r["peak_base_rate"].is_empty(), !r["error"].is_empty());
+        if r["error"].is_empty() {
+            // Its trajectory: every step of 4 s at 0.01 s.
+            let name = format!(
+                "s{:05}-{}",
+                r["scenario"].parse::<usize>().unwrap(),
+                r["policy"]
+            );
+            let (_, traj) = read_csv(&out.join("runs").join(format!("{name}.csv")));
+            assert_eq!(traj.len(), 401);
+        }
+    }
+    let summary = json(&out.join("benchmark.json"));
+    assert_eq!(summary["failed"].as_u64(), Some(failed.len() as u64));
+    assert_eq!(summary["runs"].as_u64(), Some(8));
+    assert_eq!(summary["seeds"], serde_json::json!([1_000_000, 1_000_004]));
+    assert_eq!(
+        summary["statistics"]["interval"]["resamples"].as_u64(),
+        Some(2000)
+    );
+    check_statistics(&out, "soft-grasp");
+    for metric in METRICS {
+        assert!(is_png(&out.join(format!("box-{metric}.png"))), "{metric}");
+    }
+    let speed = json(&out.join("speed.json"));
+    assert!(speed["cpu_s"].as_f64().unwrap() > 0.0);
+    assert!(speed["wall_over_bound"].as_f64().unwrap() > 0.0);
+
+    // Resume: a rerun runs only what has no successful record (here: the failed runs, again).
+    let csv_before = std::fs::read(out.join("benchmark.csv")).unwrap();
+    let json_before = std::fs::read(out.join("benchmark.json")).unwrap();
+    std::fs::remove_file(out.join("runs").join(format!(
+        "s{:05}-soft-grasp.json",
+        rows.iter().find(|r| r["error"].is_empty()).unwrap()["scenario"].parse::<usize>().unwrap()
+    )))
+    .unwrap();
+    let again = orchestrator(&args, Duration::from_secs(120));
+    assert!(again.ok, "{}", again.stderr);
+    assert!(
+        again
+            .stderr
+            .contains(&format!("{} already recorded", 8 - failed.len() - 1)),
+        "{}",
+        again.stderr
+    );
+    assert_eq!(
+        std::fs::read(out.join("benchmark.csv")).unwrap(),
+        csv_before
+    );
+    assert_eq!(
+        std::fs::read(out.join("benchmark.json")).unwrap(),
+        json_before
+    );
+
+    // Bad input: refused before any run, naming the problem; the recorded runs are untouched.
+    let fresh = dir.join("fresh");
+    let bad_suite = dir.join("bad.toml");
+    std::fs::write(
+        &bad_suite,
+        std::fs::read_to_string(&path)
+            .unwrap()
+            .replace("scenarios = 4", "scenarioz = 4"),
+    )
+    .unwrap();
+    let cases: [(Vec<&str>, &str); 6] = [
+        (vec![bad_suite.to_str().unwrap()], "scenarioz"),
+        (vec![path.to_str().unwrap(), "--shard", "2/2"], "0-based"),
+        (vec![path.to_str().unwrap(), "--shard", "x"], "expected I/N"),
+        (
+            vec![path.to_str().unwrap(), "--policies", "fixed,magic"],
+            "unknown policy \"magic\"",
+        ),
+        (
+            vec![path.to_str().unwrap(), "--policies", "soft-grasp"],
+            "must include fixed",
+        ),
+        (
+            vec![path.to_str().unwrap(), "--policies", "fixed,fixed"],
+            "listed twice",
+        ),
+    ];
+    for (extra, want) in cases {
+        let mut a = vec!["benchmark"];
+        a.extend(extra);
+        a.extend(["--out", fresh.to_str().unwrap()]);
+        let refused = orchestrator(&a, Duration::from_secs(30));
+        assert!(
+            !refused.ok && refused.stderr.contains(want),
+            "{a:?}: {}",
+            refused.stderr
+        );
+        assert!(!fresh.join("runs").exists(), "{a:?} started");
+    }
+    // Another study into the same directory is refused.
+    let mut other = args.to_vec();
+    other.extend(["--limit", "2"]);
+    let refused = orchestrator(&other, Duration::from_secs(30));
+    assert!(
+        !refused.ok && refused.stderr.contains("another benchmark"),
+        "{}",
+        refused.stderr
+    );
+    assert_eq!(
+        std::fs::read(out.join("benchmark.csv")).unwrap(),
+        csv_before
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// The files that must be the same bytes in an unsharded and a merged study.
+fn outputs(out: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut files = BTreeMap::new();
+    for name in ["benchmark.csv", "benchmark.json", "manifest.json"] {
+        files.insert(name.to_string(), std::fs::read(out.join(name)).unwrap());
+    }
+    for metric in METRICS {
+        let name = format!("box-{metric}.png");
+        files.insert(name.clone(), std::fs::read(out.join(name)).unwrap());
+    }
+    for entry in std::fs::read_dir(out.join("runs")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().unwrap() == "csv" {
+            let name = format!("runs/{}", path.file_name().unwrap().to_string_lossy());
+            files.insert(name, std::fs::read(path).unwrap());
+        }
+    }
+    files
+}
+
+#[test]
+fn merged_shards_equal_the_unsharded_study_byte_for_byte() {
+    let dir = temp_dir("shards");
+    let path = suite(&dir, 6, "");
+    let run = |out: &Path, extra: &[&str]| {
+        let mut a = vec![
+            "benchmark",
+            path.to_str().unwrap(),
+            "--policies",
+            "fixed,soft-grasp",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        a.extend(extra);
+        let done = orchestrator(&a, Duration::from_secs(120));
+        assert!(done.ok, "{a:?}: {}", done.stderr);
+        done
+    };
+    let whole = dir.join("whole");
+    run(&whole, &["--workers", "2"]);
+    check_statistics(&whole, "soft-grasp");
+
+    // Shard 0/3 is interrupted (SIGINT, by its PID) after its first run, then resumed.
+    let shards: Vec<PathBuf> = (0..3).map(|i| dir.join(format!("shard{i}"))).collect();
+    let first = shards[0].to_str().unwrap().to_string();
+    let mut child = spawn(&[
+        "benchmark",
+        path.to_str().unwrap(),
+        "--policies",
+        "fixed,soft-grasp",
+        "--shard",
+        "0/3",
+        "--workers",
+        "1",
+        "--out",
+        &first,
+    ]);
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    let recorded = |d: &Path| {
+        std::fs::read_dir(d.join("runs")).map_or(0, |e| {
+            e.filter(|f| f.as_ref().unwrap().path().extension().unwrap() == "json")
+                .count()
+        })
+    };
+    while recorded(&shards[0]) == 0 {
+        assert!(std::time::Instant::now() < deadline, "no run recorded");
+        assert!(
+            child.0.try_wait().unwrap().is_none(),
+            "finished before the interrupt"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let pid = child.0.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-INT", &pid])
+        .status()
+        .unwrap()
+        .success());
+    let interrupted = finish(
+        child,
+        Duration::from_secs(30),
+        "the interrupted shard did not stop",
+    );
+    let kept = recorded(&shards[0]);
+    assert!(
+        !interrupted.ok,
+        "the interrupted shard claims success: {}",
+        interrupted.stderr
+    );
+    assert!(
+        interrupted
+            .stderr
+            .contains("rerun the same command to resume"),
+        "{}",
+        interrupted.stderr
+    );
+    assert!((1..4).contains(&kept), "{kept} runs kept");
+    let resumed = run(&shards[0], &["--shard", "0/3", "--workers", "1"]);
+    assert!(
+        resumed.stderr.contains(&format!("{kept} already recorded")),
+        "{}",
+        resumed.stderr
+    );
+    assert!(
+        resumed.stderr.contains("orchestrator merge"),
+        "{}",
+        resumed.stderr
+    );
+    for (i, shard) in shards.iter().enumerate().skip(1) {
+        run(shard, &["--shard", &format!("{i}/3"), "--workers", "2"]);
+    }
+    assert_eq!(recorded(&shards[1]), 4);
+
+    // Bad merges: a shard missing, a shard twice. Nothing is written.
+    let merged = dir.join("merged");
+    let m = |dirs: &[&PathBuf]| {
+        let mut a = vec!["merge".to_string()];
+        a.extend(dirs.iter().map(|d| d.to_str().unwrap().to_string()));
+        a.extend(["--out".into(), merged.to_str().unwrap().into()]);
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        orchestrator(&a, Duration::from_secs(60))
+    };
+    let refused = m(&[&shards[0], &shards[2]]);
+    assert!(
+        !refused.ok && refused.stderr.contains("shard 1/3 missing"),
+        "{}",
+        refused.stderr
+    );
+    let refused = m(&[&shards[0], &shards[1], &shards[1]]);
+    assert!(
+        !refused.ok && refused.stderr.contains("both shard 1/3"),
+        "{}",
+        refused.stderr
+    );
+    assert!(!merged.exists());
+
+    let done = m(&[&shards[2], &shards[0], &shards[1]]);
+    assert!(done.ok, "{}", done.stderr);
+    let (a, b) = (outputs(&whole), outputs(&merged));
+    assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
+    assert_eq!(a.len(), 3 + METRICS.len() + 12);
+    for (name, bytes) in &a {
+        assert!(
+            bytes == &b[name],
+            "{name} differs between the unsharded and the merged study"
+        );
+    }
+    std::fs::remove_dir_all(dir).unwrap();
+}
