@@ -121,6 +121,10 @@ enum Command {
         /// output directory (default results/<scenario>/sweep)
         #[arg(long)]
         out: Option<PathBuf>,
+        /// run only the points p with p mod N = I (0-based); merge the shards with
+        /// `orchestrator merge`
+        #[arg(long, value_name = "I/N")]
+        shard: Option<orchestrator::shard::Shard>,
     },
     /// Run every policy on every scenario of a held-out suite (benchmarks/held-out.toml), over a
     /// pool of controllers -> DIR/runs/*.csv, DIR/benchmark.{csv,json}, DIR/box-*.png
@@ -150,8 +154,8 @@ enum Command {
         #[command(flatten)]
         zenoh: ZenohArgs,
     },
-    /// Combine the output directories of `benchmark --shard I/N` (all N of them) into one: the
-    /// same files an unsharded benchmark writes
+    /// Combine the output directories of `benchmark --shard I/N` or `sweep --shard I/N` (all N of
+    /// them) into one: the same files an unsharded study writes
     Merge {
         /// the shards' --out directories
         #[arg(required = true)]
@@ -260,6 +264,7 @@ fn run() -> Result<()> {
             workers,
             zenoh,
             out,
+            shard,
         } => {
             use orchestrator::sweep::{self, Axis, AxisKind};
             let mut axes = vec![];
@@ -287,6 +292,7 @@ fn run() -> Result<()> {
                 },
                 out: out.clone(),
                 show_progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+                shard: shard.unwrap_or(orchestrator::shard::Shard::ALL),
             };
             let outcome = sweep::run(&scenario, &options)?;
             outln!(
@@ -356,6 +362,11 @@ fn run() -> Result<()> {
                     out.display()
                 ),
             }
+        }
+        Command::Merge { dirs, out } if orchestrator::sweep::merge::is_sweep(&dirs[0]) => {
+            let merged = orchestrator::sweep::merge::run(&dirs, &out)?;
+            outln!("{}", serde_json::to_string_pretty(&merged["aggregate"])?)?;
+            eprintln!("{} runs merged into {}", merged["runs"], out.display());
         }
         Command::Merge { dirs, out } => {
             let merged = orchestrator::benchmark::merge::run(&dirs, &out)?;

@@ -455,3 +455,99 @@ fn bad_axes_are_refused_before_any_run() {
     assert!(done.ok, "{}", done.stderr);
     assert_eq!(read_csv(&out.join("sweep.csv")).len(), 1);
 }
+
+#[test]
+fn merged_sweep_shards_equal_the_unsharded_sweep() {
+    let dir = temp_dir("shards");
+    let base = scenario(&dir, "base.toml", 30.0, "");
+    let sweep = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "sweep",
+            base.to_str().unwrap(),
+            "--param",
+            "impact.Fx=20:40:10",
+            "--workers",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend(extra);
+        orchestrator(&args, Duration::from_secs(60))
+    };
+    let whole = dir.join("whole");
+    let done = sweep(&whole, &[]);
+    assert!(done.ok, "{}", done.stderr);
+    let refused = sweep(&dir.join("bad"), &["--shard", "2/2"]);
+    assert!(
+        !refused.ok && refused.stderr.contains("--shard \"2/2\""),
+        "{}",
+        refused.stderr
+    );
+    assert!(!dir.join("bad").exists());
+    let shards: Vec<PathBuf> = (0..2).map(|i| dir.join(format!("shard{i}"))).collect();
+    for (i, shard) in shards.iter().enumerate() {
+        let done = sweep(shard, &["--shard", &format!("{i}/2")]);
+        assert!(done.ok, "{}", done.stderr);
+    }
+    // Points 0 and 2 in shard 0, point 1 in shard 1, each with both policies.
+    assert_eq!(read_csv(&shards[0].join("sweep.csv")).len(), 4);
+    assert_eq!(read_csv(&shards[1].join("sweep.csv")).len(), 2);
+    let merged = dir.join("merged");
+    let missing = orchestrator(
+        &[
+            "merge",
+            shards[0].to_str().unwrap(),
+            "--out",
+            merged.to_str().unwrap(),
+        ],
+        Duration::from_secs(30),
+    );
+    assert!(
+        !missing.ok && missing.stderr.contains("shard 1/2 missing"),
+        "{}",
+        missing.stderr
+    );
+    let done = orchestrator(
+        &[
+            "merge",
+            shards[1].to_str().unwrap(),
+            shards[0].to_str().unwrap(),
+            "--out",
+            merged.to_str().unwrap(),
+        ],
+        Duration::from_secs(30),
+    );
+    assert!(done.ok, "{}", done.stderr);
+    // Equal but for where each run ran (run_id names the pool member) and how long it took.
+    let strip = |rows: Vec<BTreeMap<String, String>>| -> Vec<BTreeMap<String, String>> {
+        rows.into_iter()
+            .map(|mut r| {
+                r.remove("run_id");
+                r.remove("wall_s");
+                r
+            })
+            .collect()
+    };
+    let (a, b) = (
+        strip(read_csv(&whole.join("sweep.csv"))),
+        strip(read_csv(&merged.join("sweep.csv"))),
+    );
+    assert_eq!(a.len(), 6);
+    assert_eq!(a, b);
+    let json = |d: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join("sweep.json")).unwrap()).unwrap()
+    };
+    let (a, b) = (json(&whole), json(&merged));
+    for key in [
+        "aggregate",
+        "axes",
+        "policies",
+        "runs",
+        "failed",
+        "shard",
+        "plan_runs",
+    ] {
+        assert_eq!(a[key], b[key], "{key}");
+    }
+    assert!(is_png(&merged.join("sweep.png")));
+}

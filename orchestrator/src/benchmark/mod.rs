@@ -375,6 +375,10 @@ pub fn run(suite_path: &Path, options: &BenchmarkOptions) -> Result<Outcome> {
         "cpu_counts_controllers": cpu_counted,
         "bound_s": bound_s,
         "wall_over_bound": if bound_s > 0.0 { json!(wall_s / bound_s) } else { json!(null) },
+        // The bound assumes the cores are ours alone; a loaded machine runs slower than it.
+        "load_average": std::fs::read_to_string("/proc/loadavg").ok().and_then(|l| {
+            l.split_whitespace().take(3).map(|x| x.parse::<f64>().ok()).collect::<Option<Vec<f64>>>()
+        }),
     });
     write_atomic(
         &options.out.join("speed.json"),

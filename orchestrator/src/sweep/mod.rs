@@ -11,8 +11,11 @@
 //!   `vsj/{run}/controller/settings` (docs/wire-format.md). The step wire format (SPEC §3) is unchanged.
 //! - [`report`]: `sweep.csv` (one row per run) and the aggregates of `sweep.json`; the chart is
 //!   `plots::sweep_chart` (`sweep.png`). A sweep writes no trajectories.
+//! - `--shard I/N` runs the points `p` with `p mod N = I` (every policy of each), with their
+//!   plan-wide run indices; [`merge`] puts the N shards' outputs back together.
 
 pub mod axes;
+pub mod merge;
 pub mod pool;
 pub mod report;
 
@@ -56,6 +59,8 @@ pub struct SweepOptions {
     pub out: PathBuf,
     /// a progress bar on stderr
     pub show_progress: bool,
+    /// the part of the plan to run
+    pub shard: crate::shard::Shard,
 }
 
 /// One run of the study.
@@ -195,6 +200,27 @@ fn typed(kind: VarType, name: &str, value: f64) -> Result<ParameterValue> {
     })
 }
 
+/// `out/sweep.png`: each policy's runs against the first axis.
+pub(crate) fn chart(
+    out: &Path,
+    x_label: &str,
+    policies: &[PolicyKind],
+    runs: &[RunResult],
+) -> Result<()> {
+    let series: Vec<SweepSeries> = policies
+        .iter()
+        .map(|policy| SweepSeries {
+            label: policy.to_string(),
+            points: runs
+                .iter()
+                .filter(|r| r.policy == *policy)
+                .filter_map(|r| Some((r.values[0], *r.metrics.as_ref().ok()?)))
+                .collect(),
+        })
+        .collect();
+    sweep_chart(&out.join("sweep.png"), x_label, &series)
+}
+
 /// Runs the study and writes `out/sweep.{csv,json,png}`. It fails, after writing them, if any run failed.
 pub fn run(scenario_path: &Path, options: &SweepOptions) -> Result<SweepOutcome> {
     let started = Instant::now();
@@ -244,16 +270,26 @@ pub fn run(scenario_path: &Path, options: &SweepOptions) -> Result<SweepOutcome>
     }
     let seed = options.seed.unwrap_or(scenario.experiment.seed);
     let points = plan(axes, options.samples, seed);
+    let plan_runs = points.len() * options.policies.len();
     let jobs: Vec<Job> = points
         .iter()
+        .enumerate()
         .flat_map(|p| options.policies.iter().map(move |policy| (p, policy)))
         .enumerate()
-        .map(|(index, (p, policy))| Job {
+        .filter(|(_, ((point, _), _))| options.shard.owns(*point))
+        .map(|(index, ((_, p), policy))| Job {
             index,
             values: p.clone(),
             policy: *policy,
         })
         .collect();
+    if jobs.is_empty() {
+        bail!(
+            "--shard {}: the plan has {} points, none of them this shard's",
+            options.shard,
+            points.len()
+        );
+    }
     let configured = configured_model(&scenario)?;
     let has_mismatch = axes.iter().any(|a| a.kind == AxisKind::Mismatch);
     std::fs::create_dir_all(&options.out)
@@ -292,8 +328,8 @@ pub fn run(scenario_path: &Path, options: &SweepOptions) -> Result<SweepOutcome>
             let (scenario, session, prefix) = (&scenario, &session, &prefixes[k % prefixes.len()]);
             let (configured, kinds) = (&configured, &kinds);
             scope.spawn(move || loop {
-                let i = next.fetch_add(1, Ordering::Relaxed);
-                let Some(job) = jobs.get(i) else { break };
+                let slot = next.fetch_add(1, Ordering::Relaxed);
+                let Some(job) = jobs.get(slot) else { break };
                 let run_id = format!("{prefix}sweep-{}", job.index);
                 let begun = Instant::now();
                 let outcome = (|| -> Result<Metrics> {
@@ -326,7 +362,7 @@ pub fn run(scenario_path: &Path, options: &SweepOptions) -> Result<SweepOutcome>
                 if let Err(e) = &result.metrics {
                     log::warn!("run {} ({}) failed: {e}", result.index, result.run_id);
                 }
-                results.lock().unwrap_or_else(|p| p.into_inner())[job.index] = Some(result);
+                results.lock().unwrap_or_else(|p| p.into_inner())[slot] = Some(result);
                 bar.inc(1);
             });
         }
@@ -347,6 +383,8 @@ pub fn run(scenario_path: &Path, options: &SweepOptions) -> Result<SweepOutcome>
         "samples": options.samples,
         "seed": seed,
         "policies": options.policies,
+        "shard": options.shard,
+        "plan_runs": plan_runs,
         "workers": workers,
         "pool": if remote { json!({"router": options.net.zenoh.connect, "members": prefixes}) } else { json!({"spawned": prefixes}) },
         "runs": runs.len(),
@@ -358,19 +396,7 @@ pub fn run(scenario_path: &Path, options: &SweepOptions) -> Result<SweepOutcome>
         options.out.join("sweep.json"),
         serde_json::to_string_pretty(&summary)? + "\n",
     )?;
-    let series: Vec<SweepSeries> = options
-        .policies
-        .iter()
-        .map(|policy| SweepSeries {
-            label: policy.to_string(),
-            points: runs
-                .iter()
-                .filter(|r| r.policy == *policy)
-                .filter_map(|r| Some((r.values[0], *r.metrics.as_ref().ok()?)))
-                .collect(),
-        })
-        .collect();
-    sweep_chart(&options.out.join("sweep.png"), &axes[0].column(), &series)?;
+    chart(&options.out, &axes[0].column(), &options.policies, &runs)?;
     drop(pool);
     let failed = runs.iter().filter(|r| r.metrics.is_err()).count();
     if failed > 0 {
