@@ -325,11 +325,18 @@ fn a_reduced_suite_runs_records_its_failures_and_resumes() {
     // base.m drawn on [-60, 140]: a negative mass fails the FMU's initialization, so some runs fail.
     let path = suite(&dir, 4, "\"base.m\" = [-60.0, 140.0]\n");
     let out = dir.join("out");
+    // Every policy there is (PolicyKind::ALL), so that a new one joins the reduced suite.
+    let all: Vec<&str> = orchestrator::scenario::PolicyKind::ALL
+        .iter()
+        .map(|p| p.name())
+        .collect();
+    let policies = all.join(",");
+    let total = 4 * all.len();
     let args = [
         "benchmark",
         path.to_str().unwrap(),
         "--policies",
-        "fixed,soft-grasp",
+        &policies,
         "--workers",
         "2",
         "--out",
@@ -338,11 +345,16 @@ fn a_reduced_suite_runs_records_its_failures_and_resumes() {
     let done = orchestrator(&args, Duration::from_secs(120));
     assert!(done.ok, "{}", done.stderr);
     // One line per finished run (stderr is no terminal), and the speed at the end.
-    assert_eq!(done.stderr.matches("] s0000").count(), 8, "{}", done.stderr);
+    assert_eq!(
+        done.stderr.matches("] s0000").count(),
+        total,
+        "{}",
+        done.stderr
+    );
     assert!(done.stderr.contains("wall/bound"), "{}", done.stderr);
 
     let (header, rows) = read_csv(&out.join("benchmark.csv"));
-    assert_eq!(rows.len(), 8);
+    assert_eq!(rows.len(), total);
     for column in [
         "scenario",
         "seed",
@@ -379,13 +391,15 @@ fn a_reduced_suite_runs_records_its_failures_and_resumes() {
     }
     let summary = json(&out.join("benchmark.json"));
     assert_eq!(summary["failed"].as_u64(), Some(failed.len() as u64));
-    assert_eq!(summary["runs"].as_u64(), Some(8));
+    assert_eq!(summary["runs"].as_u64(), Some(total as u64));
     assert_eq!(summary["seeds"], serde_json::json!([1_000_000, 1_000_004]));
     assert_eq!(
         summary["statistics"]["interval"]["resamples"].as_u64(),
         Some(2000)
     );
-    check_statistics(&out, "soft-grasp");
+    for policy in all.iter().filter(|p| **p != "fixed") {
+        check_statistics(&out, policy);
+    }
     for metric in METRICS {
         assert!(is_png(&out.join(format!("box-{metric}.png"))), "{metric}");
     }
@@ -406,7 +420,7 @@ fn a_reduced_suite_runs_records_its_failures_and_resumes() {
     assert!(
         again
             .stderr
-            .contains(&format!("{} already recorded", 8 - failed.len() - 1)),
+            .contains(&format!("{} already recorded", total - failed.len() - 1)),
         "{}",
         again.stderr
     );

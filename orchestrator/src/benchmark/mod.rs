@@ -248,6 +248,7 @@ pub fn run(suite_path: &Path, options: &BenchmarkOptions) -> Result<Outcome> {
     let mut workers = 0;
     let mut cpu_runs = 0.0;
     let mut cpu_counted = true;
+    let mut cpu_tree: Option<f64> = None;
     if !jobs.is_empty() {
         handle_interrupts();
         let wait = Duration::from_millis(cases[0].scenario.controller.wait_ms);
@@ -261,6 +262,13 @@ pub fn run(suite_path: &Path, options: &BenchmarkOptions) -> Result<Outcome> {
             options.workers,
         )?;
         let pids = pool.member_pids();
+        // The whole process tree's CPU: the runs' threads, Zenoh's, the controllers'.
+        let tree_cpu = || -> Option<f64> {
+            let own = process_cpu_s(std::process::id())?;
+            pids.iter()
+                .try_fold(own, |sum, pid| Some(sum + process_cpu_s(*pid)?))
+        };
+        let tree0 = tree_cpu();
         cpu_counted = !pool.remote;
         workers = options
             .workers
@@ -353,6 +361,7 @@ pub fn run(suite_path: &Path, options: &BenchmarkOptions) -> Result<Outcome> {
         });
         bar.finish_and_clear();
         cpu_runs = cpu_total.into_inner().unwrap_or_else(|p| p.into_inner());
+        cpu_tree = tree0.zip(tree_cpu()).map(|(a, b)| b - a);
         drop(pool);
     }
     let wall_s = started.elapsed().as_secs_f64();
@@ -363,7 +372,10 @@ pub fn run(suite_path: &Path, options: &BenchmarkOptions) -> Result<Outcome> {
         .filter(|(_, _, r)| r.as_ref().is_some_and(|r| r.error.is_some()))
         .count();
     let ran = recorded.saturating_sub(skipped);
-    let bound_s = cpu_runs / cores as f64;
+    // The compute bound: all the CPU the study used (the process tree's where it is known) spread
+    // over every core.
+    let cpu_s = cpu_tree.unwrap_or(cpu_runs);
+    let bound_s = cpu_s / cores as f64;
     let speed = json!({
         "shard": options.shard.to_string(),
         "runs": ran,
@@ -371,7 +383,9 @@ pub fn run(suite_path: &Path, options: &BenchmarkOptions) -> Result<Outcome> {
         "workers": workers,
         "cores": cores,
         "wall_s": wall_s,
-        "cpu_s": cpu_runs,
+        "cpu_s": cpu_s,
+        "cpu_of_runs_s": cpu_runs,
+        "cpu_of_process_tree_s": cpu_tree,
         "cpu_counts_controllers": cpu_counted,
         "bound_s": bound_s,
         "wall_over_bound": if bound_s > 0.0 { json!(wall_s / bound_s) } else { json!(null) },
