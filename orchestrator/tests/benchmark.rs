@@ -443,8 +443,20 @@ fn a_reduced_suite_runs_records_its_failures_and_resumes() {
             .replace("scenarios = 4", "scenarioz = 4"),
     )
     .unwrap();
-    let cases: [(Vec<&str>, &str); 6] = [
+    let bad_name = dir.join("bad-name.toml");
+    std::fs::write(
+        &bad_name,
+        std::fs::read_to_string(&path)
+            .unwrap()
+            .replace("\"base.m\" = [", "\"base.mass\" = ["),
+    )
+    .unwrap();
+    let cases: [(Vec<&str>, &str); 7] = [
         (vec![bad_suite.to_str().unwrap()], "scenarioz"),
+        (
+            vec![bad_name.to_str().unwrap()],
+            "\"base.mass\" is no variable",
+        ),
         (vec![path.to_str().unwrap(), "--shard", "2/2"], "0-based"),
         (vec![path.to_str().unwrap(), "--shard", "x"], "expected I/N"),
         (
