@@ -227,6 +227,7 @@ pub fn run(suite_path: &Path, options: &BenchmarkOptions) -> Result<Outcome> {
         scenarios,
         policies: options.policies.clone(),
         draw_names: suite.draw_names(),
+        base_scenario: suite.base().clone(),
         shard: options.shard,
     };
     let runs_dir = options.out.join("runs");
@@ -279,7 +280,12 @@ pub fn run(suite_path: &Path, options: &BenchmarkOptions) -> Result<Outcome> {
             })
             .clamp(1, jobs.len());
         let bar = if options.show_progress {
-            indicatif::ProgressBar::new(jobs.len() as u64)
+            indicatif::ProgressBar::new(jobs.len() as u64).with_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:40} {pos}/{len} runs, {elapsed} elapsed, about {eta} to go",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            )
         } else {
             indicatif::ProgressBar::hidden()
         };

@@ -31,6 +31,8 @@ pub struct Manifest {
     pub policies: Vec<PolicyKind>,
     /// the names of the drawn values
     pub draw_names: Vec<String>,
+    /// the base scenario, as parsed (so that shards of different bases do not merge)
+    pub base_scenario: toml::Table,
     /// this directory's part of the study
     pub shard: crate::shard::Shard,
 }

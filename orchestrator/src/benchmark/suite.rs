@@ -248,6 +248,11 @@ impl Suite {
         Ok(())
     }
 
+    /// The base scenario, as parsed.
+    pub fn base(&self) -> &toml::Table {
+        &self.base
+    }
+
     /// The number of scenarios.
     pub fn len(&self) -> usize {
         self.file.suite.scenarios
