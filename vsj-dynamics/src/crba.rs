@@ -7,13 +7,14 @@ use crate::kinematics::body_of_coordinate;
 use crate::model::{Model, Workspace};
 use crate::planar::Inertia;
 
-/// Fills `ws.mass_matrix` (row-major, (3+n)^2) and `ws.body_inertia`/`ws.composite`.
+/// Fills `ws.mass_matrix` ((3+n) x (3+n), both triangles) and `ws.body_inertia`/`ws.composite`.
 /// Needs `forward_kinematics` first.
 pub fn crba(model: &Model, ws: &mut Workspace) {
     let n = model.n();
     let nq = n + 3;
+    debug_assert_eq!(ws.mass_matrix.shape(), (nq, nq));
     for j in 0..=n {
-        ws.body_inertia[j] = Inertia::body(model.body_mass[j], model.body_inertia[j], ws.com[j]);
+        ws.body_inertia[j] = Inertia::body(model.body_mass[j], model.body_inertia[j], &ws.com[j]);
     }
     ws.composite[n] = ws.body_inertia[n];
     for j in (0..n).rev() {
@@ -22,9 +23,9 @@ pub fn crba(model: &Model, ws: &mut Workspace) {
     for d in 0..nq {
         let f = ws.composite[body_of_coordinate(d)] * ws.axes[d];
         for c in 0..=d {
-            let m = ws.axes[c].dot(f);
-            ws.mass_matrix[c * nq + d] = m;
-            ws.mass_matrix[d * nq + c] = m;
+            let m = ws.axes[c].dot(&f);
+            ws.mass_matrix[(c, d)] = m;
+            ws.mass_matrix[(d, c)] = m;
         }
     }
 }

@@ -5,7 +5,7 @@
 //! `phi_i = theta0 + q1 + ... + qi` (the paper's eqs. 1-3 in the plane).
 
 use crate::model::{Model, Workspace};
-use crate::planar::Motion;
+use crate::planar::{Motion, Point, Vector};
 
 /// Index of the body that coordinate `c` moves last: the base for (x0, y0, theta0), link i for q_i.
 pub fn body_of_coordinate(c: usize) -> usize {
@@ -17,23 +17,25 @@ pub fn forward_kinematics(model: &Model, x: &[f64], ws: &mut Workspace) {
     let n = model.n();
     let (x0, y0, theta0) = (x[0], x[1], x[2]);
     let (s0, c0) = theta0.sin_cos();
+    let base = Point::new(x0, y0);
     ws.phi[0] = theta0;
-    ws.com[0] = [x0, y0];
-    let mut joint = [x0 + model.base.l0 * c0, y0 + model.base.l0 * s0];
+    ws.com[0] = base;
+    let mut joint = base + Vector::new(c0, s0) * model.base.l0;
     ws.axes[0] = Motion::new(0.0, 1.0, 0.0);
     ws.axes[1] = Motion::new(0.0, 0.0, 1.0);
-    ws.axes[2] = Motion::revolute_axis([x0, y0]);
+    ws.axes[2] = Motion::revolute_axis(&base);
     let mut phi = theta0;
     for i in 0..n {
         phi += x[3 + i];
         let (s, c) = phi.sin_cos();
+        let along = Vector::new(c, s);
         let link = &model.links[i];
         ws.phi[i + 1] = phi;
         ws.joint[i] = joint;
-        ws.axes[3 + i] = Motion::revolute_axis(joint);
-        let com = [joint[0] + link.a * c, joint[1] + link.a * s];
+        ws.axes[3 + i] = Motion::revolute_axis(&joint);
+        let com = joint + along * link.a;
         ws.com[i + 1] = com;
-        joint = [com[0] + link.b * c, com[1] + link.b * s];
+        joint = com + along * link.b;
     }
     ws.tip = joint;
 }
@@ -42,9 +44,9 @@ pub fn forward_kinematics(model: &Model, x: &[f64], ws: &mut Workspace) {
 pub fn tip_jacobian(ws: &Workspace, out: &mut [f64]) {
     let nq = ws.axes.len();
     for (c, axis) in ws.axes.iter().enumerate() {
-        let v = axis.point_velocity(ws.tip);
-        out[c] = v[0];
-        out[nq + c] = v[1];
+        let v = axis.point_velocity(&ws.tip);
+        out[c] = v.x;
+        out[nq + c] = v.y;
     }
 }
 

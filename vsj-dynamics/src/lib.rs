@@ -14,7 +14,6 @@
 pub mod crba;
 pub mod integrator;
 pub mod kinematics;
-pub mod linalg;
 pub mod model;
 pub mod params;
 pub mod planar;
@@ -23,6 +22,8 @@ pub mod rnea;
 pub mod stiffness;
 
 pub use model::{Drive, Model, Momentum, StateLayout, Workspace};
+/// The linear-algebra crate of the workspace's matrices and planar vectors, re-exported.
+pub use nalgebra;
 pub use params::{ParamError, Params, StiffnessMode};
 pub use plant::{Inputs, Outputs, Plant, Snapshot, StepError};
 pub use stiffness::StiffnessMap;

@@ -3,11 +3,11 @@
 
 use crate::crba::crba;
 use crate::kinematics::{body_velocities, forward_kinematics};
-use crate::linalg::{cholesky_in_place, cholesky_solve};
 use crate::params::{BaseParams, JointParams, LinkParams, ParamError, Params, StiffnessMode};
-use crate::planar::{Force, Inertia, Motion};
+use crate::planar::{Force, Inertia, Motion, Point, Vector};
 use crate::rnea::rnea_bias;
 use crate::stiffness::StiffnessMap;
+use nalgebra::{Cholesky, DMatrix, DVector};
 
 /// Constant description of the plant.
 #[derive(Clone, Debug)]
@@ -75,7 +75,7 @@ pub struct Drive {
     /// main-motor brake per joint
     pub brake: Vec<bool>,
     /// total force at the tip (scheduled impact plus F_ext), N, inertial frame
-    pub tip_force: [f64; 2],
+    pub tip_force: Vector,
     /// torque on the base, N m
     pub tau_base: f64,
     /// joint stiffness in direct mode, N m/rad (ignored in motor mode)
@@ -88,7 +88,7 @@ impl Drive {
             tau_d: vec![0.0; n],
             tau_r: vec![0.0; n],
             brake: vec![false; n],
-            tip_force: [0.0; 2],
+            tip_force: Vector::zeros(),
             tau_base: 0.0,
             k_direct: vec![k; n],
         }
@@ -99,18 +99,18 @@ impl Drive {
 #[derive(Clone, Debug)]
 pub struct Workspace {
     pub phi: Vec<f64>,
-    pub com: Vec<[f64; 2]>,
-    pub joint: Vec<[f64; 2]>,
-    pub tip: [f64; 2],
+    pub com: Vec<Point>,
+    pub joint: Vec<Point>,
+    pub tip: Point,
     pub axes: Vec<Motion>,
     pub body_inertia: Vec<Inertia>,
     pub composite: Vec<Inertia>,
     pub velocity: Vec<Motion>,
     pub acceleration: Vec<Motion>,
     pub subtree_force: Vec<Force>,
-    pub mass_matrix: Vec<f64>,
+    pub mass_matrix: DMatrix<f64>,
     pub bias: Vec<f64>,
-    pub accel: Vec<f64>,
+    pub accel: DVector<f64>,
     pub k: Vec<f64>,
     pub dk: Vec<f64>,
 }
@@ -121,18 +121,18 @@ impl Workspace {
         let nq = n + 3;
         Self {
             phi: vec![0.0; n + 1],
-            com: vec![[0.0; 2]; n + 1],
-            joint: vec![[0.0; 2]; n],
-            tip: [0.0; 2],
+            com: vec![Point::origin(); n + 1],
+            joint: vec![Point::origin(); n],
+            tip: Point::origin(),
             axes: vec![Motion::default(); nq],
             body_inertia: vec![Inertia::default(); n + 1],
             composite: vec![Inertia::default(); n + 1],
             velocity: vec![Motion::default(); n + 1],
             acceleration: vec![Motion::default(); n + 1],
             subtree_force: vec![Force::default(); n + 1],
-            mass_matrix: vec![0.0; nq * nq],
+            mass_matrix: DMatrix::zeros(nq, nq),
             bias: vec![0.0; nq],
-            accel: vec![0.0; nq],
+            accel: DVector::zeros(nq),
             k: vec![0.0; n],
             dk: vec![0.0; n],
         }
@@ -226,26 +226,34 @@ impl Model {
         self.joint_stiffness(y, drive, &mut k, &mut dk);
 
         // Generalised forces minus bias: base torque, spring torques, tip force.
-        let tip_wrench = Force::at_point(ws.tip, drive.tip_force);
+        let tip_wrench = Force::at_point(&ws.tip, &drive.tip_force);
         for c in 0..nq {
-            ws.accel[c] = ws.axes[c].dot(tip_wrench) - ws.bias[c];
+            ws.accel[c] = ws.axes[c].dot(&tip_wrench) - ws.bias[c];
         }
         ws.accel[2] += drive.tau_base;
-        for i in 0..n {
-            ws.accel[3 + i] -= k[i] * self.deflection(y, i);
+        for (i, k_i) in k.iter().enumerate() {
+            ws.accel[3 + i] -= k_i * self.deflection(y, i);
         }
-        if !cholesky_in_place(&mut ws.mass_matrix, nq) {
-            // Only reachable with a non-finite state: poison the derivative so the
-            // integrator refuses the step instead of returning garbage.
-            dy.fill(f64::NAN);
-            ws.k = k;
-            ws.dk = dk;
-            return;
+        // The factorisation works in the matrix's own storage, which goes back to the workspace.
+        let mass_matrix = std::mem::replace(&mut ws.mass_matrix, DMatrix::zeros(0, 0));
+        match Cholesky::new(mass_matrix) {
+            Some(factor) => {
+                solve_factored(factor.l_dirty(), &mut ws.accel);
+                ws.mass_matrix = factor.unpack_dirty();
+            }
+            None => {
+                // Only reachable with a non-finite state: poison the derivative so the
+                // integrator refuses the step instead of returning garbage.
+                ws.mass_matrix = DMatrix::zeros(nq, nq);
+                dy.fill(f64::NAN);
+                ws.k = k;
+                ws.dk = dk;
+                return;
+            }
         }
-        cholesky_solve(&ws.mass_matrix, nq, &mut ws.accel);
 
         dy[lay.pos()].copy_from_slice(xd);
-        dy[lay.vel()].copy_from_slice(&ws.accel);
+        dy[lay.vel()].copy_from_slice(ws.accel.as_slice());
         for i in 0..n {
             let joint = &self.joints[i];
             let s = self.deflection(y, i);
@@ -318,23 +326,21 @@ impl Model {
 
     /// [`Model::momentum`] from kinematics and body velocities already in `ws`.
     pub fn momentum_of_kinematics(&self, ws: &Workspace) -> Momentum {
-        let (mut px, mut py, mut l_origin) = (0.0, 0.0, 0.0);
-        let (mut mass, mut mcx, mut mcy) = (0.0, 0.0, 0.0);
+        let (mut p, mut l_origin) = (Vector::zeros(), 0.0);
+        let (mut mass, mut mc) = (0.0, Vector::zeros());
         for j in 0..=self.n() {
-            let (m, c) = (self.body_mass[j], ws.com[j]);
+            let (m, c) = (self.body_mass[j], &ws.com[j]);
             let v = ws.velocity[j].point_velocity(c);
-            px += m * v[0];
-            py += m * v[1];
-            l_origin += self.body_inertia[j] * ws.velocity[j].w + m * (c[0] * v[1] - c[1] * v[0]);
+            p += v * m;
+            l_origin += self.body_inertia[j] * ws.velocity[j].w + m * c.coords.perp(&v);
             mass += m;
-            mcx += m * c[0];
-            mcy += m * c[1];
+            mc += c.coords * m;
         }
-        let com = [mcx / mass, mcy / mass];
+        let com = mc / mass;
         Momentum {
-            px,
-            py,
-            l: l_origin - (com[0] * py - com[1] * px),
+            px: p.x,
+            py: p.y,
+            l: l_origin - com.perp(&p),
         }
     }
 
@@ -351,8 +357,8 @@ impl Model {
         let lay = self.layout;
         let mut energy = 0.0;
         for j in 0..=self.n() {
-            let inertia = Inertia::body(self.body_mass[j], self.body_inertia[j], ws.com[j]);
-            energy += 0.5 * ws.velocity[j].dot(inertia * ws.velocity[j]);
+            let inertia = Inertia::body(self.body_mass[j], self.body_inertia[j], &ws.com[j]);
+            energy += 0.5 * ws.velocity[j].dot(&(inertia * ws.velocity[j]));
         }
         let mut k = std::mem::take(&mut ws.k);
         let mut dk = std::mem::take(&mut ws.dk);
@@ -367,5 +373,57 @@ impl Model {
         ws.k = k;
         ws.dk = dk;
         energy
+    }
+}
+
+/// Solves `L L^T x = b` in place, `L` the lower Cholesky factor (its strict upper triangle is
+/// ignored).
+///
+/// The forward substitution is nalgebra's. The backward one subtracts the products one by one,
+/// `x_i = (b_i - L_{i+1,i} x_{i+1} - L_{i+2,i} x_{i+2} - ...) / L_ii`, where nalgebra's
+/// `Cholesky::solve_mut` subtracts their dot product at once. That regrouping alone moved
+/// `base.vy` of the paper scenario by 1.1e-12 of its range and the parked `theta_r[1]` of the
+/// motor scenario by 3 ulp (1.1e-12 of its 0.009 rad range), beyond the 1e-12 that
+/// `orchestrator/tests/reference.rs` allows; in this order both scenarios stay bit for bit.
+fn solve_factored(l: &DMatrix<f64>, x: &mut DVector<f64>) {
+    l.solve_lower_triangular_unchecked_mut(x);
+    for i in (0..l.nrows()).rev() {
+        let below = l.view_range(i + 1.., i);
+        let s = below
+            .iter()
+            .zip(x.rows_range(i + 1..).iter())
+            .fold(x[i], |s, (l_ki, x_k)| s - l_ki * x_k);
+        x[i] = s / l[(i, i)];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn factored_solve_solves_a_known_system() {
+        let a = DMatrix::from_row_slice(3, 3, &[4.0, 2.0, 0.6, 2.0, 5.0, 1.0, 0.6, 1.0, 3.0]);
+        let x = DVector::from_column_slice(&[1.0, -2.0, 0.5]);
+        let mut b = &a * &x;
+        let factor = Cholesky::new(a).expect("SPD");
+        solve_factored(factor.l_dirty(), &mut b);
+        assert!((b - x).amax() < 1e-14);
+    }
+
+    #[test]
+    fn a_non_finite_state_poisons_the_derivative() {
+        let params = Params::default();
+        let model = Model::new(&params).unwrap();
+        let mut ws = Workspace::new(&model);
+        let mut y = model.initial_state(&params);
+        y[model.layout.q(0)] = f64::NAN;
+        let mut dy = vec![0.0; y.len()];
+        model.derivatives(&mut ws, &y, &Drive::idle(2, 3000.0), &mut dy);
+        assert!(dy.iter().all(|v| v.is_nan()));
+        // The workspace is whole again: a finite state evaluates normally afterwards.
+        y[model.layout.q(0)] = 0.1;
+        model.derivatives(&mut ws, &y, &Drive::idle(2, 3000.0), &mut dy);
+        assert!(dy.iter().all(|v| v.is_finite()));
     }
 }

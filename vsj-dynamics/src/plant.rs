@@ -6,6 +6,7 @@ use crate::integrator::{Dopri5, IntegrationError, IntegrationStats, OdeSystem, T
 use crate::kinematics::{body_velocities, forward_kinematics};
 use crate::model::{Drive, Model, Workspace};
 use crate::params::{ImpactParams, ParamError, Params, StiffnessMode};
+use crate::planar::Vector;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -296,10 +297,10 @@ impl Plant {
             let mid = 0.5 * (a + b);
             let hit =
                 impact.duration > 0.0 && mid >= impact.t0 && mid < impact.t0 + impact.duration;
-            self.drive.tip_force = [
+            self.drive.tip_force = Vector::new(
                 self.inputs.f_ext[0] + if hit { impact.fx } else { 0.0 },
                 self.inputs.f_ext[1] + if hit { impact.fy } else { 0.0 },
-            ];
+            );
             let mut system = System {
                 model: &self.model,
                 ws: &mut self.ws,
@@ -348,8 +349,8 @@ impl Plant {
         out.base_vx = y[lay.nq()];
         out.base_vy = y[lay.nq() + 1];
         out.base_omega = y[lay.nq() + 2];
-        let tip_v = ws.velocity[n].point_velocity(ws.tip);
-        (out.ee_x, out.ee_y, out.ee_vx, out.ee_vy) = (ws.tip[0], ws.tip[1], tip_v[0], tip_v[1]);
+        let tip_v = ws.velocity[n].point_velocity(&ws.tip);
+        (out.ee_x, out.ee_y, out.ee_vx, out.ee_vy) = (ws.tip.x, ws.tip.y, tip_v.x, tip_v.y);
         let mut k = std::mem::take(&mut ws.k);
         let mut dk = std::mem::take(&mut ws.dk);
         model.joint_stiffness(y, &self.drive, &mut k, &mut dk);

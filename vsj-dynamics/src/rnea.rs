@@ -14,7 +14,7 @@ pub fn rnea_bias(model: &Model, ws: &mut Workspace, xd: &[f64]) {
     let mut a = Motion::default();
     for (c, axis) in ws.axes.iter().enumerate() {
         // the axis is fixed in its predecessor, so dS/dt = v_pred x S
-        a = a + v.cross_motion(*axis) * xd[c];
+        a = a + v.cross_motion(axis) * xd[c];
         v = v + *axis * xd[c];
         if c >= 2 {
             let j = body_of_coordinate(c);
@@ -27,10 +27,10 @@ pub fn rnea_bias(model: &Model, ws: &mut Workspace, xd: &[f64]) {
     for j in (0..=n).rev() {
         let inertia = ws.body_inertia[j];
         let vj = ws.velocity[j];
-        total += inertia * ws.acceleration[j] + vj.cross_force(inertia * vj);
+        total += inertia * ws.acceleration[j] + vj.cross_force(&(inertia * vj));
         ws.subtree_force[j] = total;
     }
     for (c, axis) in ws.axes.iter().enumerate() {
-        ws.bias[c] = axis.dot(ws.subtree_force[body_of_coordinate(c)]);
+        ws.bias[c] = axis.dot(&ws.subtree_force[body_of_coordinate(c)]);
     }
 }

@@ -5,6 +5,7 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use vsj_dynamics::nalgebra::{Cholesky, Vector2};
 use vsj_dynamics::{Drive, Model, Params, StiffnessMode, Workspace};
 
 /// One term `len * u(phi_t)` of a COM position, with the coordinates phi_t depends on.
@@ -215,7 +216,8 @@ fn accelerations_agree_with_euler_lagrange_at_random_states() {
         }
         let mut drive = Drive::idle(n, 0.0);
         drive.k_direct = (0..n).map(|_| rng.random_range(500.0..3000.0)).collect();
-        drive.tip_force = [rng.random_range(-50.0..50.0), rng.random_range(-50.0..50.0)];
+        drive.tip_force =
+            Vector2::new(rng.random_range(-50.0..50.0), rng.random_range(-50.0..50.0));
         drive.tau_base = rng.random_range(-5.0..5.0);
         let mut ws = Workspace::new(&model);
         let mut dy = vec![0.0; lay.dim()];
@@ -251,7 +253,7 @@ fn accelerations_agree_with_euler_lagrange_at_random_states() {
         vsj_dynamics::crba::crba(&model, &mut ws);
         for a in 0..nq {
             for b in 0..nq {
-                let diff = (ws.mass_matrix[a * nq + b] - m[a][b]).abs();
+                let diff = (ws.mass_matrix[(a, b)] - m[a][b]).abs();
                 assert!(diff <= 1e-9 * m[a][a].abs().max(1.0), "M[{a}][{b}]");
             }
         }
@@ -300,21 +302,17 @@ fn mass_matrix_is_symmetric_positive_definite() {
         let m = ws.mass_matrix.clone();
         for a in 0..nq {
             for b in 0..nq {
-                assert_eq!(m[a * nq + b], m[b * nq + a], "symmetry at ({a}, {b})");
+                assert_eq!(m[(a, b)], m[(b, a)], "symmetry at ({a}, {b})");
             }
         }
         // Positive definite: v^T M v > 0 for random v, and Cholesky succeeds.
         for _ in 0..5 {
             let v: Vec<f64> = (0..nq).map(|_| rng.random_range(-1.0..1.0)).collect();
             let q: f64 = (0..nq)
-                .map(|a| (0..nq).map(|b| v[a] * m[a * nq + b] * v[b]).sum::<f64>())
+                .map(|a| (0..nq).map(|b| v[a] * m[(a, b)] * v[b]).sum::<f64>())
                 .sum();
             assert!(q > 0.0);
         }
-        let mut l = m.clone();
-        assert!(
-            vsj_dynamics::linalg::cholesky_in_place(&mut l, nq),
-            "trial {trial}"
-        );
+        assert!(Cholesky::new(m).is_some(), "trial {trial}");
     }
 }

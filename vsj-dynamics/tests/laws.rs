@@ -4,6 +4,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use vsj_dynamics::integrator::{Dopri5, OdeSystem};
+use vsj_dynamics::nalgebra::Vector2;
 use vsj_dynamics::{Drive, Model, Params, Plant, StiffnessMode, Workspace};
 
 const H: f64 = 0.01;
@@ -196,7 +197,7 @@ fn integrator_converges_with_order_five_on_the_plant() {
     y0[lay.nq() + 2] = 0.1;
     y0[lay.theta_d_dot(0)] = 3.0;
     let drive = Drive {
-        tip_force: [30.0, 40.0],
+        tip_force: Vector2::new(30.0, 40.0),
         ..Drive::idle(2, 3000.0)
     };
     let solve = |steps: usize| {
