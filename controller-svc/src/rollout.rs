@@ -12,7 +12,7 @@
 //! - no impact force, no external force and no base torque act;
 //! - the controller's `Params` may differ from the plant's (model mismatch).
 //!
-//! The rollout integrates with the classic fourth-order Runge-Kutta method at a fixed step
+//! The rollout integrates with the classic fourth-order Runge-Kutta method ([`Rk4`]) at a fixed step
 //! `horizon_s / substeps`. Each evaluation reuses a preallocated scratch (state, stages, dynamics workspace)
 //! taken from a small pool, so it allocates nothing once the pool holds one scratch per concurrent caller.
 
@@ -20,6 +20,7 @@ use std::sync::Mutex;
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
+use vsj_dynamics::integrator::{OdeSystem, Rk4};
 use vsj_dynamics::{Drive, Model, Outputs, ParamError, Params, StiffnessMode, Workspace};
 
 /// Which samples of the rollout the cost aggregates.
@@ -256,8 +257,20 @@ struct Scratch {
     ws: Workspace,
     drive: Drive,
     y: Vec<f64>,
-    stage: Vec<f64>,
-    k: [Vec<f64>; 4],
+    rk4: Rk4,
+}
+
+/// The model's equations of motion under a held drive, as the integrator sees them.
+struct HeldDrive<'a> {
+    model: &'a Model,
+    ws: &'a mut Workspace,
+    drive: &'a Drive,
+}
+
+impl OdeSystem for HeldDrive<'_> {
+    fn rhs(&mut self, _t: f64, y: &[f64], dy: &mut [f64]) {
+        self.model.derivatives(self.ws, y, self.drive, dy);
+    }
 }
 
 impl Scratch {
@@ -270,8 +283,7 @@ impl Scratch {
             ws: Workspace::new(model),
             drive,
             y: vec![0.0; dim],
-            stage: vec![0.0; dim],
-            k: std::array::from_fn(|_| vec![0.0; dim]),
+            rk4: Rk4::new(dim),
         }
     }
 }
@@ -389,7 +401,12 @@ impl StiffnessRollout {
                     s.drive.k_direct[i] = if loading { map.k_max() } else { map.k_min() };
                 }
             }
-            rk4_step(&self.model, s, h);
+            let mut system = HeldDrive {
+                model: &self.model,
+                ws: &mut s.ws,
+                drive: &s.drive,
+            };
+            s.rk4.step(&mut system, f64::from(step) * h, &mut s.y, h);
             // eq. (30): eta_0 |omega_0| + sum_i eta_i |qd_i|
             sample = weights[0] * s.y[nq + 2].abs();
             for i in 0..lay.n {
@@ -401,33 +418,6 @@ impl StiffnessRollout {
             CostAggregate::Terminal => sample,
             CostAggregate::Mean => total / f64::from(steps),
         }
-    }
-}
-
-/// One classic Runge-Kutta 4 step of the model's equations of motion on `s.y` with the held `s.drive`.
-fn rk4_step(model: &Model, s: &mut Scratch, h: f64) {
-    let Scratch {
-        ws,
-        drive,
-        y,
-        stage,
-        k,
-    } = s;
-    model.derivatives(ws, y, drive, &mut k[0]);
-    for ((st, &yi), &ki) in stage.iter_mut().zip(y.iter()).zip(&k[0]) {
-        *st = yi + 0.5 * h * ki;
-    }
-    model.derivatives(ws, stage, drive, &mut k[1]);
-    for ((st, &yi), &ki) in stage.iter_mut().zip(y.iter()).zip(&k[1]) {
-        *st = yi + 0.5 * h * ki;
-    }
-    model.derivatives(ws, stage, drive, &mut k[2]);
-    for ((st, &yi), &ki) in stage.iter_mut().zip(y.iter()).zip(&k[2]) {
-        *st = yi + h * ki;
-    }
-    model.derivatives(ws, stage, drive, &mut k[3]);
-    for (j, yi) in y.iter_mut().enumerate() {
-        *yi += h / 6.0 * (k[0][j] + 2.0 * k[1][j] + 2.0 * k[2][j] + k[3][j]);
     }
 }
 

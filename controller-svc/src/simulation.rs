@@ -2,7 +2,8 @@
 //! that tests, examples and benchmarks share (the orchestrator does the same over FMI and Zenoh).
 
 use thiserror::Error;
-use vsj_dynamics::{Outputs, Params, Plant, StepError};
+use vsj_dynamics::integrator::{OdeSystem, Rk4};
+use vsj_dynamics::{AdjustMotor, Outputs, Params, Plant, StepError};
 
 use crate::metrics::Trajectory;
 use crate::policy::{Command, Policy, PolicyError};
@@ -92,9 +93,10 @@ pub fn trajectory(samples: &[Sample]) -> Trajectory {
     trajectory
 }
 
-/// One adjustment motor `J_r thdd + phi_r thd = tau - tau_R(theta_r, s(t))` (SPEC.md §1) under ABSMC, with
-/// inelastic stops at `[0, theta_r_max]`, integrated by RK4 at `control_dt / substeps` with the controller's
-/// torque held over each control step. The deflection `s(t)` (rad) is a given signal: it makes `tau_R` a
+/// One adjustment motor `J_r thdd + phi_r thd = tau - tau_R(theta_r, s(t))` (SPEC.md §1) under ABSMC: the
+/// physics crate's [`AdjustMotor`] (its equation of motion and its inelastic stops at `[0, theta_r_max]`),
+/// integrated by [`Rk4`] at `control_dt / substeps` with the controller's torque held over each control step and
+/// the stop rule applied after each RK4 step. The deflection `s(t)` (rad) is a given signal: it makes `tau_R` a
 /// disturbance the controller does not know.
 pub struct AdjustMotorRig<'a> {
     /// The true motor: its `jr` and `phir` are used.
@@ -122,6 +124,28 @@ pub struct MotorRecord {
     pub torque: Vec<f64>,
 }
 
+/// The rig's motor state `[theta_r, theta_r_dot]` (rad, rad/s) as the integrator sees it.
+struct RigMotor<'a> {
+    motor: AdjustMotor,
+    map: &'a vsj_dynamics::StiffnessMap,
+    deflection: &'a dyn Fn(f64) -> f64,
+    /// N m, held over the control step
+    torque: f64,
+}
+
+impl OdeSystem for RigMotor<'_> {
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) {
+        let tau_resist = self.map.resistance_torque(x[0], (self.deflection)(t));
+        (dx[0], dx[1]) = self.motor.derivative(x[0], x[1], self.torque, tau_resist);
+    }
+    fn project(&mut self, x: &mut [f64]) -> bool {
+        let (mut theta, mut theta_dot) = (x[0], x[1]);
+        let changed = self.motor.apply_stop(&mut theta, &mut theta_dot);
+        (x[0], x[1]) = (theta, theta_dot);
+        changed
+    }
+}
+
 impl AdjustMotorRig<'_> {
     /// Runs `absmc` for `duration` s from rest at `theta0`, tracking `target(t)` under deflection `s(t)`.
     pub fn run(
@@ -132,20 +156,14 @@ impl AdjustMotorRig<'_> {
         target: &dyn Fn(f64) -> f64,
         deflection: &dyn Fn(f64) -> f64,
     ) -> Result<MotorRecord, crate::absmc::AbsmcError> {
-        let (jr, phir) = (self.joint.jr, self.joint.phir);
-        let top = self.map.theta_r_max();
         let h = self.control_dt / self.substeps as f64;
-        let accel = |t: f64, x: [f64; 2], tau: f64| -> [f64; 2] {
-            let net = tau - self.map.resistance_torque(x[0], deflection(t)) - phir * x[1];
-            // On a stop while pushing outward: held (inelastic stop).
-            if (x[0] <= 0.0 && net <= 0.0 && x[1] <= 0.0)
-                || (x[0] >= top && net >= 0.0 && x[1] >= 0.0)
-            {
-                [0.0, 0.0]
-            } else {
-                [x[1], net / jr]
-            }
+        let mut system = RigMotor {
+            motor: AdjustMotor::new(self.joint, self.map),
+            map: self.map,
+            deflection,
+            torque: 0.0,
         };
+        let mut rk4 = Rk4::new(2);
         let mut x = [theta0, 0.0];
         let mut record = MotorRecord::default();
         let steps = (duration / self.control_dt).round() as usize;
@@ -158,28 +176,9 @@ impl AdjustMotorRig<'_> {
             record.target.push(goal);
             record.error.push(absmc.last_terms().error);
             record.torque.push(tau);
+            system.torque = tau;
             for m in 0..self.substeps {
-                let ts = t + m as f64 * h;
-                let k1 = accel(ts, x, tau);
-                let k2 = accel(
-                    ts + 0.5 * h,
-                    [x[0] + 0.5 * h * k1[0], x[1] + 0.5 * h * k1[1]],
-                    tau,
-                );
-                let k3 = accel(
-                    ts + 0.5 * h,
-                    [x[0] + 0.5 * h * k2[0], x[1] + 0.5 * h * k2[1]],
-                    tau,
-                );
-                let k4 = accel(ts + h, [x[0] + h * k3[0], x[1] + h * k3[1]], tau);
-                for i in 0..2 {
-                    x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-                }
-                if x[0] < 0.0 {
-                    x = [0.0, x[1].max(0.0)];
-                } else if x[0] > top {
-                    x = [top, x[1].min(0.0)];
-                }
+                rk4.step(&mut system, t + m as f64 * h, &mut x, h);
             }
         }
         Ok(record)

@@ -1,14 +1,18 @@
-//! Dormand-Prince 5(4) explicit Runge-Kutta (Dormand & Prince 1980; Hairer, Norsett & Wanner,
-//! "Solving ODEs I", §II.5) with FSAL, local extrapolation and PI-free step-size control.
+//! Explicit Runge-Kutta integrators over one [`OdeSystem`] trait:
+//! - [`Dopri5`], Dormand-Prince 5(4) (Dormand & Prince 1980; Hairer, Norsett & Wanner, "Solving
+//!   ODEs I", §II.5) with FSAL, local extrapolation and PI-free step-size control: the plant's;
+//! - [`Rk4`], the classic fourth-order method at a fixed step: the controller's rollout and the
+//!   ABSMC rig.
 //!
 //! The caller splits time at input discontinuities; inside one call the right-hand side must be
 //! smooth except for what `OdeSystem::project` handles (the hard stops).
 
 use thiserror::Error;
 
-/// A first-order system `dy/dt = f(y)` with an optional projection after each accepted step.
+/// A first-order system `dy/dt = f(t, y)` with an optional projection after each accepted step.
 pub trait OdeSystem {
-    fn rhs(&mut self, y: &[f64], dy: &mut [f64]);
+    /// Writes `f(t, y)` into `dy` (`t` in s; `y` and `dy` of the system's dimension).
+    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]);
     /// Maps the state back onto its admissible set; returns true when it changed `y`.
     fn project(&mut self, _y: &mut [f64]) -> bool {
         false
@@ -137,48 +141,43 @@ impl Dopri5 {
         }
     }
 
-    /// One DOPRI5 step of size `h` from `y` (with `k[0] = f(y)` already set) into `y_new`,
-    /// filling `k[6] = f(y_new)`. Returns the scaled RMS error estimate.
+    /// One DOPRI5 step of size `h` from `(t, y)` (with `k[0] = f(t, y)` already set) into
+    /// `y_new`, filling `k[6] = f(t + h, y_new)`. Returns the scaled RMS error estimate.
     fn attempt<S: OdeSystem>(
         &mut self,
         sys: &mut S,
+        t: f64,
         y: &[f64],
         h: f64,
         tol: Option<&Tolerance>,
     ) -> f64 {
-        let dim = y.len();
-        for s in 1..7 {
-            let row = &STAGES[s];
-            for i in 0..dim {
+        for (s, row) in STAGES.iter().enumerate().skip(1) {
+            for (i, (stage, y_i)) in self.stage.iter_mut().zip(y).enumerate() {
                 let mut acc = 0.0;
-                for (j, a) in row.iter().enumerate().take(s) {
-                    acc += a * self.k[j][i];
+                for (k_j, a) in self.k.iter().zip(row).take(s) {
+                    acc += a * k_j[i];
                 }
-                self.stage[i] = y[i] + h * acc;
+                *stage = y_i + h * acc;
             }
             let (_, rest) = self.k.split_at_mut(s);
+            let t_stage = t + NODES[s] * h;
             if s < 6 {
-                sys.rhs(&self.stage, &mut rest[0]);
+                sys.rhs(t_stage, &self.stage, &mut rest[0]);
             } else {
                 self.y_new.copy_from_slice(&self.stage);
-                sys.rhs(&self.y_new, &mut rest[0]);
+                sys.rhs(t_stage, &self.y_new, &mut rest[0]);
             }
         }
         let Some(tol) = tol else { return 0.0 };
         let mut sum = 0.0;
-        for i in 0..dim {
-            let e = h
-                * (E1 * self.k[0][i]
-                    + E3 * self.k[2][i]
-                    + E4 * self.k[3][i]
-                    + E5 * self.k[4][i]
-                    + E6 * self.k[5][i]
-                    + E7 * self.k[6][i]);
-            let scale =
-                tol.atol + tol.rtol * y[i].abs().max(self.y_new[i].abs()).max(self.magnitude[i]);
+        let [k1, _, k3, k4, k5, k6, k7] = &self.k;
+        for (i, (y_i, y_new_i)) in y.iter().zip(&self.y_new).enumerate() {
+            let e =
+                h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+            let scale = tol.atol + tol.rtol * y_i.abs().max(y_new_i.abs()).max(self.magnitude[i]);
             sum += (e / scale) * (e / scale);
         }
-        (sum / dim as f64).sqrt()
+        (sum / y.len() as f64).sqrt()
     }
 
     /// Integrates `y` from `t0` to `t1` adaptively, landing exactly on `t1`.
@@ -198,7 +197,7 @@ impl Dopri5 {
         if !y.iter().all(|v| v.is_finite()) {
             return Err(IntegrationError::NonFinite { t });
         }
-        sys.rhs(y, &mut self.k[0]);
+        sys.rhs(t, y, &mut self.k[0]);
         stats.evaluations += 1;
         let mut h = if self.next_step > 0.0 {
             self.next_step
@@ -219,7 +218,7 @@ impl Dopri5 {
             if stats.accepted + stats.rejected >= MAX_ATTEMPTS {
                 return Err(IntegrationError::TooManySteps { t, t1 });
             }
-            let err = self.attempt(sys, y, h, Some(tol));
+            let err = self.attempt(sys, t, y, h, Some(tol));
             stats.evaluations += 6;
             if !err.is_finite() {
                 // Overflow in a step far too large: shrink hard; underflow ends it.
@@ -254,7 +253,7 @@ impl Dopri5 {
                 }
                 h = proposal;
                 if sys.project(y) {
-                    sys.rhs(y, &mut self.k[0]);
+                    sys.rhs(t, y, &mut self.k[0]);
                     stats.evaluations += 1;
                 } else {
                     let (first, rest) = self.k.split_at_mut(1);
@@ -278,9 +277,10 @@ impl Dopri5 {
         steps: usize,
     ) -> IntegrationStats {
         let h = (t1 - t0) / steps as f64;
-        for _ in 0..steps {
-            sys.rhs(y, &mut self.k[0]);
-            self.attempt(sys, y, h, None);
+        for j in 0..steps {
+            let t = t0 + j as f64 * h;
+            sys.rhs(t, y, &mut self.k[0]);
+            self.attempt(sys, t, y, h, None);
             y.copy_from_slice(&self.y_new);
             sys.project(y);
         }
@@ -288,6 +288,70 @@ impl Dopri5 {
             accepted: steps as u64,
             rejected: 0,
             evaluations: 7 * steps as u64,
+        }
+    }
+}
+
+/// The classic fourth-order Runge-Kutta method at a fixed step, with its stage buffers; keep one
+/// per system to avoid allocation.
+#[derive(Clone, Debug)]
+pub struct Rk4 {
+    k: [Vec<f64>; 4],
+    stage: Vec<f64>,
+}
+
+impl Rk4 {
+    /// Buffers for a system of dimension `dim`.
+    pub fn new(dim: usize) -> Self {
+        Self {
+            k: std::array::from_fn(|_| vec![0.0; dim]),
+            stage: vec![0.0; dim],
+        }
+    }
+
+    /// One step of size `h` (s) from `(t, y)`, in place, then `sys.project(y)`; returns what the
+    /// projection returned.
+    ///
+    /// `y + h/6 (k1 + 2 k2 + 2 k3 + k4)` with the stages at `t`, `t + h/2`, `t + h/2` and `t + h`.
+    pub fn step<S: OdeSystem>(&mut self, sys: &mut S, t: f64, y: &mut [f64], h: f64) -> bool {
+        let Self { k, stage } = self;
+        sys.rhs(t, y, &mut k[0]);
+        for ((st, &y_i), &k_i) in stage.iter_mut().zip(y.iter()).zip(&k[0]) {
+            *st = y_i + 0.5 * h * k_i;
+        }
+        sys.rhs(t + 0.5 * h, stage, &mut k[1]);
+        for ((st, &y_i), &k_i) in stage.iter_mut().zip(y.iter()).zip(&k[1]) {
+            *st = y_i + 0.5 * h * k_i;
+        }
+        sys.rhs(t + 0.5 * h, stage, &mut k[2]);
+        for ((st, &y_i), &k_i) in stage.iter_mut().zip(y.iter()).zip(&k[2]) {
+            *st = y_i + h * k_i;
+        }
+        sys.rhs(t + h, stage, &mut k[3]);
+        let [k1, k2, k3, k4] = &*k;
+        for (j, y_j) in y.iter_mut().enumerate() {
+            *y_j += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+        }
+        sys.project(y)
+    }
+
+    /// Integrates `y` from `t0` to `t1` (s) in `steps` equal steps.
+    pub fn integrate<S: OdeSystem>(
+        &mut self,
+        sys: &mut S,
+        y: &mut [f64],
+        t0: f64,
+        t1: f64,
+        steps: usize,
+    ) -> IntegrationStats {
+        let h = (t1 - t0) / steps as f64;
+        for j in 0..steps {
+            self.step(sys, t0 + j as f64 * h, y, h);
+        }
+        IntegrationStats {
+            accepted: steps as u64,
+            rejected: 0,
+            evaluations: 4 * steps as u64,
         }
     }
 }
@@ -330,7 +394,7 @@ mod tests {
 
     struct Oscillator;
     impl OdeSystem for Oscillator {
-        fn rhs(&mut self, y: &[f64], dy: &mut [f64]) {
+        fn rhs(&mut self, _t: f64, y: &[f64], dy: &mut [f64]) {
             dy[0] = y[1];
             dy[1] = -y[0];
         }
@@ -383,6 +447,47 @@ mod tests {
                 &tol,
             )
             .unwrap();
+    }
+
+    /// y' = t y, y(0) = 1: y = exp(t^2 / 2). A time-dependent right-hand side checks the stage
+    /// times as well as the weights.
+    struct Growth;
+    impl OdeSystem for Growth {
+        fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) {
+            dy[0] = t * y[0];
+        }
+    }
+
+    #[test]
+    fn rk4_has_order_four_with_time_dependence() {
+        let err = |steps| {
+            let mut y = [1.0];
+            let stats = Rk4::new(1).integrate(&mut Growth, &mut y, 0.0, 1.5, steps);
+            assert_eq!(stats.evaluations, 4 * steps as u64);
+            (y[0] - (1.5f64 * 1.5 / 2.0).exp()).abs()
+        };
+        let order = (err(40) / err(80)).log2();
+        assert!((order - 4.0).abs() < 0.2, "order {order}");
+        let mut y = [1.0, 0.0];
+        Rk4::new(2).integrate(&mut Oscillator, &mut y, 0.0, 2.0, 200);
+        assert!((y[0] - 2f64.cos()).abs() < 1e-8);
+    }
+
+    #[test]
+    fn dopri5_sees_the_stage_times() {
+        let mut y = [1.0];
+        let tol = Tolerance {
+            rtol: 1e-11,
+            atol: 1e-13,
+            max_step: 0.1,
+        };
+        Dopri5::new(1)
+            .integrate(&mut Growth, &mut y, 0.0, 1.5, &tol)
+            .unwrap();
+        assert!((y[0] - (1.5f64 * 1.5 / 2.0).exp()).abs() < 1e-9, "{}", y[0]);
+        let mut y = [1.0];
+        Dopri5::new(1).integrate_fixed(&mut Growth, &mut y, 0.0, 1.5, 30);
+        assert!((y[0] - (1.5f64 * 1.5 / 2.0).exp()).abs() < 1e-7, "{}", y[0]);
     }
 
     #[test]

@@ -11,6 +11,7 @@
 //!
 //! It deliberately knows nothing of FMI, Zenoh, files or logging.
 
+pub mod adjust_motor;
 pub mod crba;
 pub mod integrator;
 pub mod kinematics;
@@ -21,6 +22,7 @@ pub mod plant;
 pub mod rnea;
 pub mod stiffness;
 
+pub use adjust_motor::AdjustMotor;
 pub use model::{Drive, Model, Momentum, StateLayout, Workspace};
 /// The linear-algebra crate of the workspace's matrices and planar vectors, re-exported.
 pub use nalgebra;

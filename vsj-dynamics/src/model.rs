@@ -1,6 +1,7 @@
 //! The constant model (bodies, joints, mechanism) and the mutable workspace of one evaluation,
 //! split as in Pinocchio's `Model`/`Data`, plus the state layout and the equations of motion.
 
+use crate::adjust_motor::AdjustMotor;
 use crate::crba::crba;
 use crate::kinematics::{body_velocities, forward_kinematics};
 use crate::params::{BaseParams, JointParams, LinkParams, ParamError, Params, StiffnessMode};
@@ -16,6 +17,8 @@ pub struct Model {
     pub links: Vec<LinkParams>,
     pub joints: Vec<JointParams>,
     pub stiffness_map: StiffnessMap,
+    /// The adjustment motor of each joint.
+    pub adjust_motors: Vec<AdjustMotor>,
     pub mode: StiffnessMode,
     /// kg, body 0 is the base
     pub body_mass: Vec<f64>,
@@ -158,11 +161,17 @@ impl Model {
         let mut body_inertia = vec![params.base.j];
         body_mass.extend(params.links.iter().map(|l| l.m));
         body_inertia.extend(params.links.iter().map(|l| l.j));
+        let stiffness_map = StiffnessMap::new(&params.vsj);
         Ok(Self {
             base: params.base.clone(),
             links: params.links.clone(),
             joints: params.joints.clone(),
-            stiffness_map: StiffnessMap::new(&params.vsj),
+            adjust_motors: params
+                .joints
+                .iter()
+                .map(|j| AdjustMotor::new(j, &stiffness_map))
+                .collect(),
+            stiffness_map,
             mode: params.stiffness_mode,
             body_mass,
             body_inertia,
@@ -274,17 +283,8 @@ impl Model {
                 }
                 StiffnessMode::Motor => {
                     let tau_resist = 0.5 * s * s * dk[i];
-                    let net = drive.tau_r[i] - tau_resist - joint.phir * thd_r;
-                    let on_low = th_r <= 0.0 && thd_r <= 0.0 && net <= 0.0;
-                    let on_high =
-                        th_r >= self.stiffness_map.theta_r_max() && thd_r >= 0.0 && net >= 0.0;
-                    if on_low || on_high {
-                        dy[lay.theta_r(i)] = 0.0;
-                        dy[lay.theta_r_dot(i)] = 0.0;
-                    } else {
-                        dy[lay.theta_r(i)] = thd_r;
-                        dy[lay.theta_r_dot(i)] = net / joint.jr;
-                    }
+                    (dy[lay.theta_r(i)], dy[lay.theta_r_dot(i)]) =
+                        self.adjust_motors[i].derivative(th_r, thd_r, drive.tau_r[i], tau_resist);
                 }
             }
         }
@@ -299,17 +299,12 @@ impl Model {
             return false;
         }
         let lay = self.layout;
-        let top = self.stiffness_map.theta_r_max();
         let mut changed = false;
-        for i in 0..self.n() {
+        for (i, motor) in self.adjust_motors.iter().enumerate() {
             let (ir, iv) = (lay.theta_r(i), lay.theta_r_dot(i));
-            if y[ir] < 0.0 || (y[ir] == 0.0 && y[iv] < 0.0) {
-                y[ir] = 0.0;
-                y[iv] = 0.0;
-                changed = true;
-            } else if y[ir] > top || (y[ir] == top && y[iv] > 0.0) {
-                y[ir] = top;
-                y[iv] = 0.0;
+            let (mut theta, mut theta_dot) = (y[ir], y[iv]);
+            if motor.apply_stop(&mut theta, &mut theta_dot) {
+                (y[ir], y[iv]) = (theta, theta_dot);
                 changed = true;
             }
         }

@@ -131,7 +131,7 @@ struct System<'a> {
 }
 
 impl OdeSystem for System<'_> {
-    fn rhs(&mut self, y: &[f64], dy: &mut [f64]) {
+    fn rhs(&mut self, _t: f64, y: &[f64], dy: &mut [f64]) {
         self.model.derivatives(self.ws, y, self.drive, dy);
     }
     fn project(&mut self, y: &mut [f64]) -> bool {

@@ -180,7 +180,7 @@ struct Free<'a> {
 }
 
 impl OdeSystem for Free<'_> {
-    fn rhs(&mut self, y: &[f64], dy: &mut [f64]) {
+    fn rhs(&mut self, _t: f64, y: &[f64], dy: &mut [f64]) {
         self.model.derivatives(&mut self.ws, y, &self.drive, dy);
     }
 }
