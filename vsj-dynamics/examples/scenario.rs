@@ -40,7 +40,8 @@ fn main() {
     tight.solver.max_step = 1e-3;
     let (reference, _, _) = run(&tight);
     let (out, secs, evals) = run(&params);
-    let signals: Vec<(&str, Box<dyn Fn(&vsj_dynamics::Outputs) -> f64>)> = vec![
+    type Signal = Box<dyn Fn(&vsj_dynamics::Outputs) -> f64>;
+    let signals: Vec<(&str, Signal)> = vec![
         ("base.omega", Box::new(|o| o.base_omega)),
         ("base.theta", Box::new(|o| o.base_theta)),
         ("qd1", Box::new(|o| o.qd[0])),

@@ -13,7 +13,8 @@ use thiserror::Error;
 pub trait OdeSystem {
     /// Writes `f(t, y)` into `dy` (`t` in s; `y` and `dy` of the system's dimension).
     fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]);
-    /// Maps the state back onto its admissible set; returns true when it changed `y`.
+    /// Maps the state back onto its admissible set after a step; returns true when it changed
+    /// `y`. The default changes nothing.
     fn project(&mut self, _y: &mut [f64]) -> bool {
         false
     }
@@ -22,7 +23,9 @@ pub trait OdeSystem {
 /// Step-size control settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Tolerance {
+    /// Relative error tolerance per step (of each component's largest magnitude so far).
     pub rtol: f64,
+    /// Absolute error tolerance per step, in each component's unit.
     pub atol: f64,
     /// s
     pub max_step: f64,
@@ -31,8 +34,11 @@ pub struct Tolerance {
 /// Work done by one integration.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct IntegrationStats {
+    /// Steps accepted.
     pub accepted: u64,
+    /// Steps rejected by the error control (and retried smaller).
     pub rejected: u64,
+    /// Right-hand-side evaluations.
     pub evaluations: u64,
 }
 
@@ -44,17 +50,34 @@ impl std::ops::AddAssign for IntegrationStats {
     }
 }
 
+/// Why an integration stopped before its end; the state is then not to be used.
 #[derive(Clone, Debug, PartialEq, Error)]
 pub enum IntegrationError {
+    /// The state handed in, or reached, holds NaN or infinity.
     #[error("the state became non-finite at t = {t}")]
-    NonFinite { t: f64 },
+    NonFinite {
+        /// Time reached, s.
+        t: f64,
+    },
+    /// The error control asked for a step below the time resolution.
     #[error("step size underflow at t = {t} (h = {h:e})")]
-    StepUnderflow { t: f64, h: f64 },
+    StepUnderflow {
+        /// Time reached, s.
+        t: f64,
+        /// The step asked for, s.
+        h: f64,
+    },
+    /// [`MAX_ATTEMPTS`] step attempts did not reach the end.
     #[error(
         "more than {} substeps needed: stopped at t = {t} of {t1}",
         MAX_ATTEMPTS
     )]
-    TooManySteps { t: f64, t1: f64 },
+    TooManySteps {
+        /// Time reached, s.
+        t: f64,
+        /// Time asked for, s.
+        t1: f64,
+    },
 }
 
 /// Most step attempts (accepted and rejected) in one `integrate` call: Hairer's NMAX of
@@ -131,6 +154,7 @@ pub struct Dopri5 {
 }
 
 impl Dopri5 {
+    /// Buffers for a system of dimension `dim`; the first step will be `max_step`.
     pub fn new(dim: usize) -> Self {
         Self {
             k: std::array::from_fn(|_| vec![0.0; dim]),

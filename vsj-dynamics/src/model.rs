@@ -13,17 +13,23 @@ use nalgebra::{Cholesky, DMatrix, DVector};
 /// Constant description of the plant.
 #[derive(Clone, Debug)]
 pub struct Model {
+    /// The base body.
     pub base: BaseParams,
+    /// Links 1..n, from the base outwards.
     pub links: Vec<LinkParams>,
+    /// Joints 1..n (joint i drives link i).
     pub joints: Vec<JointParams>,
+    /// The stiffness mechanism, shared by all joints.
     pub stiffness_map: StiffnessMap,
     /// The adjustment motor of each joint.
     pub adjust_motors: Vec<AdjustMotor>,
+    /// How the joint stiffness is set.
     pub mode: StiffnessMode,
     /// kg, body 0 is the base
     pub body_mass: Vec<f64>,
     /// kg m^2 about each COM, body 0 is the base
     pub body_inertia: Vec<f64>,
+    /// Where each quantity lives in the state vector.
     pub layout: StateLayout,
 }
 
@@ -32,37 +38,49 @@ pub struct Model {
 /// with `x = (x0, y0, theta0, q1..qn)`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct StateLayout {
+    /// Number of links (= joints).
     pub n: usize,
 }
 
+/// Every index below takes a 0-based joint `i`.
 impl StateLayout {
+    /// Number of generalised coordinates, 3 + n.
     pub fn nq(self) -> usize {
         self.n + 3
     }
+    /// Length of the state vector, 6 + 6n.
     pub fn dim(self) -> usize {
         6 + 6 * self.n
     }
+    /// The positions `x = (x0 m, y0 m, theta0 rad, q1..qn rad)`.
     pub fn pos(self) -> std::ops::Range<usize> {
         0..self.nq()
     }
+    /// The velocities `xd` (m/s, m/s, rad/s, rad/s...).
     pub fn vel(self) -> std::ops::Range<usize> {
         self.nq()..2 * self.nq()
     }
+    /// Main-motor rotor angle theta_d,i, rad.
     pub fn theta_d(self, i: usize) -> usize {
         2 * self.nq() + i
     }
+    /// Main-motor rotor speed, rad/s.
     pub fn theta_d_dot(self, i: usize) -> usize {
         2 * self.nq() + self.n + i
     }
+    /// Adjustment-motor angle theta_r,i, rad.
     pub fn theta_r(self, i: usize) -> usize {
         2 * self.nq() + 2 * self.n + i
     }
+    /// Adjustment-motor speed, rad/s.
     pub fn theta_r_dot(self, i: usize) -> usize {
         2 * self.nq() + 3 * self.n + i
     }
+    /// Joint angle q_i, rad.
     pub fn q(self, i: usize) -> usize {
         3 + i
     }
+    /// Joint rate qd_i, rad/s.
     pub fn qd(self, i: usize) -> usize {
         self.nq() + 3 + i
     }
@@ -86,6 +104,8 @@ pub struct Drive {
 }
 
 impl Drive {
+    /// No torque, no force, brakes released, and the direct-mode stiffness `k` (N m/rad) on all
+    /// `n` joints.
     pub fn idle(n: usize, k: f64) -> Self {
         Self {
             tau_d: vec![0.0; n],
@@ -100,25 +120,44 @@ impl Drive {
 
 /// Scratch space of one evaluation. Allocated once per model; the hot path allocates nothing.
 #[derive(Clone, Debug)]
+///
+/// Body 0 is the base, body i link i; entries are in the inertial frame.
 pub struct Workspace {
+    /// Absolute angle of each body, rad.
     pub phi: Vec<f64>,
+    /// COM of each body, m.
     pub com: Vec<Point>,
+    /// Position of each joint, m.
     pub joint: Vec<Point>,
+    /// Position of the end-effector tip, m.
     pub tip: Point,
+    /// Motion subspace (unit motion) of each generalised coordinate.
     pub axes: Vec<Motion>,
+    /// Spatial inertia of each body about the origin.
     pub body_inertia: Vec<Inertia>,
+    /// Composite inertia of bodies j..n.
     pub composite: Vec<Inertia>,
+    /// Spatial velocity of each body.
     pub velocity: Vec<Motion>,
+    /// Velocity-product acceleration of each body (zero joint accelerations).
     pub acceleration: Vec<Motion>,
+    /// Force transmitted into body j from bodies j..n, in RNEA.
     pub subtree_force: Vec<Force>,
+    /// The mass matrix M(x), (3+n) x (3+n) (kg, kg m, kg m^2 by entry), or its Cholesky factor
+    /// after a derivative evaluation.
     pub mass_matrix: DMatrix<f64>,
+    /// Bias forces c(x, xd), N or N m by coordinate.
     pub bias: Vec<f64>,
+    /// Generalised forces minus bias, then the accelerations xdd (m/s^2 or rad/s^2).
     pub accel: DVector<f64>,
+    /// Joint stiffness, N m/rad.
     pub k: Vec<f64>,
+    /// dk/dtheta_r per joint, N m/rad^2.
     pub dk: Vec<f64>,
 }
 
 impl Workspace {
+    /// The buffers for `model`.
     pub fn new(model: &Model) -> Self {
         let n = model.n();
         let nq = n + 3;
@@ -154,6 +193,7 @@ pub struct Momentum {
 }
 
 impl Model {
+    /// Validates `params` and builds the model.
     pub fn new(params: &Params) -> Result<Self, ParamError> {
         params.validate()?;
         let n = params.n();

@@ -142,13 +142,21 @@ impl Default for SolverParams {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Params {
+    /// The base body.
     pub base: BaseParams,
+    /// Links 1..n; their number is the number of joints.
     pub links: Vec<LinkParams>,
+    /// Joints 1..n, one per link.
     pub joints: Vec<JointParams>,
+    /// The stiffness mechanism, shared by all joints.
     pub vsj: VsjParams,
+    /// The scheduled impact at the tip.
     pub impact: ImpactParams,
+    /// The initial configuration.
     pub init: InitParams,
+    /// How the joint stiffness is set.
     pub stiffness_mode: StiffnessMode,
+    /// Integrator settings.
     pub solver: SolverParams,
 }
 
@@ -346,20 +354,30 @@ impl Bound {
 /// A parameter set that cannot describe a physical plant.
 #[derive(Clone, Debug, PartialEq, Error)]
 pub enum ParamError {
+    /// No links at all.
     #[error("the manipulator needs at least one link")]
     NoLinks,
+    /// A per-joint list whose length differs from the number of links.
     #[error("{name} has {actual} entries, expected one per link ({expected})")]
     Length {
+        /// The list, by its FMU-style name.
         name: &'static str,
+        /// The number of links.
         expected: usize,
+        /// Its length.
         actual: usize,
     },
+    /// One value outside its domain.
     #[error("{name} = {value} is invalid: it must be {requirement}")]
     Invalid {
+        /// The parameter, by its FMU variable name (`joint[2].Jr`).
         name: String,
+        /// Its value.
         value: f64,
+        /// What it must be.
         requirement: &'static str,
     },
+    /// Values valid alone but not together; the text names them.
     #[error("{0}")]
     Relation(String),
 }

@@ -23,6 +23,7 @@ pub struct Inputs {
     pub tau_r: Vec<f64>,
     /// N m/rad, used in direct mode
     pub k_cmd: Vec<f64>,
+    /// Main-motor brake per joint (true: engaged).
     pub brake: Vec<bool>,
     /// N, inertial frame, at the tip
     pub f_ext: [f64; 2],
@@ -66,47 +67,81 @@ impl Inputs {
 
 /// Everything a user sees of the plant at one communication point (SPEC.md §2 outputs).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+///
+/// Per-joint vectors have one entry per joint, joint 1 first; everything is in the inertial frame.
 pub struct Outputs {
+    /// Base COM x, m.
     pub base_x: f64,
+    /// Base COM y, m.
     pub base_y: f64,
+    /// Absolute base angle, rad.
     pub base_theta: f64,
+    /// Base COM velocity x, m/s.
     pub base_vx: f64,
+    /// Base COM velocity y, m/s.
     pub base_vy: f64,
+    /// Base angular rate, rad/s.
     pub base_omega: f64,
+    /// Joint angles, rad.
     pub q: Vec<f64>,
+    /// Joint rates, rad/s.
     pub qd: Vec<f64>,
+    /// Main-motor rotor angles, rad.
     pub theta_d: Vec<f64>,
+    /// Main-motor rotor speeds, rad/s.
     pub theta_d_dot: Vec<f64>,
+    /// Adjustment-motor angles, rad.
     pub theta_r: Vec<f64>,
+    /// Adjustment-motor speeds, rad/s.
     pub theta_r_dot: Vec<f64>,
+    /// Joint stiffness, N m/rad.
     pub k: Vec<f64>,
+    /// Spring deflection `q - theta_d / N`, rad.
     pub deflection: Vec<f64>,
+    /// Spring torque on the link, `-k s`, N m.
     pub tau_spring: Vec<f64>,
+    /// Resistance torque on the adjustment motor, `0.5 s^2 dk/dtheta_r`, N m (FMU `tau_R`).
     pub tau_resist: Vec<f64>,
+    /// Tip x, m.
     pub ee_x: f64,
+    /// Tip y, m.
     pub ee_y: f64,
+    /// Tip velocity x, m/s.
     pub ee_vx: f64,
+    /// Tip velocity y, m/s.
     pub ee_vy: f64,
+    /// Linear momentum x of the bodies, N s.
     pub momentum_px: f64,
+    /// Linear momentum y of the bodies, N s.
     pub momentum_py: f64,
+    /// Angular momentum of the bodies about the system COM, N m s (rotor spin excluded).
     pub momentum_l: f64,
+    /// Mechanical energy (bodies, rotors, springs), J.
     pub energy: f64,
+    /// Whether the scheduled impact force acts at this time.
     pub contact: bool,
 }
 
 /// What `advance` can refuse.
 #[derive(Clone, Debug, PartialEq, Error)]
 pub enum StepError {
+    /// The step size (s) is not finite and > 0.
     #[error("communication step size must be > 0 and finite, got {0}")]
     BadStepSize(f64),
+    /// An input, by its FMU-style name, is NaN or infinite.
     #[error("input {0} is not finite")]
     NonFiniteInput(String),
+    /// A per-joint input vector of the wrong length.
     #[error("input vector {name} has {actual} entries, expected {expected}")]
     InputLength {
+        /// The input.
         name: &'static str,
+        /// The number of joints.
         expected: usize,
+        /// Its length.
         actual: usize,
     },
+    /// The integrator failed; the plant is left as it was before the step.
     #[error(transparent)]
     Integration(#[from] IntegrationError),
 }
@@ -114,13 +149,21 @@ pub enum StepError {
 /// The restorable part of a plant (for FMU get/set/serialize state).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Snapshot {
+    /// The plant's parameters.
     pub params: Params,
+    /// Time, s.
     pub time: f64,
+    /// The state vector (layout: [`crate::model::StateLayout`]).
     pub state: Vec<f64>,
+    /// The direct-mode stiffness held since the last step, N m/rad.
     pub k_direct: Vec<f64>,
+    /// The brakes as sampled at the last step.
     pub brake: Vec<bool>,
+    /// The inputs set for the next step.
     pub inputs: Inputs,
+    /// The integrator's proposed next substep, s.
     pub next_step: f64,
+    /// The integrator's error scale: each state component's largest magnitude so far.
     pub magnitude: Vec<f64>,
 }
 
@@ -181,15 +224,17 @@ impl Plant {
         })
     }
 
+    /// The parameters it was built from.
     pub fn params(&self) -> &Params {
         &self.params
     }
 
+    /// Its model.
     pub fn model(&self) -> &Model {
         &self.model
     }
 
-    /// s
+    /// Current time, s.
     pub fn time(&self) -> f64 {
         self.time
     }
@@ -199,6 +244,7 @@ impl Plant {
         &self.state
     }
 
+    /// The inputs the next `advance` samples.
     pub fn inputs(&self) -> &Inputs {
         &self.inputs
     }
@@ -227,6 +273,7 @@ impl Plant {
         Ok(())
     }
 
+    /// The inputs, to change in place (checked when `advance` samples them).
     pub fn inputs_mut(&mut self) -> &mut Inputs {
         &mut self.inputs
     }
@@ -429,12 +476,16 @@ impl Plant {
 /// A snapshot that does not describe a valid plant.
 #[derive(Clone, Debug, PartialEq, Error)]
 pub enum RestoreError {
+    /// Its parameters are invalid.
     #[error(transparent)]
     Params(#[from] ParamError),
+    /// A vector's length does not fit the number of links.
     #[error("snapshot vectors do not match the number of links")]
     Shape,
+    /// A value is NaN or infinite.
     #[error("snapshot holds non-finite values")]
     NonFinite,
+    /// Its inputs are invalid (the text says why).
     #[error("snapshot inputs are invalid: {0}")]
     Inputs(String),
 }

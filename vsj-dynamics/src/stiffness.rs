@@ -18,6 +18,7 @@ pub struct StiffnessMap {
 }
 
 impl StiffnessMap {
+    /// The map of the mechanism `p`: K0, the pivot range and the upper stop follow from it.
     pub fn new(p: &VsjParams) -> Self {
         let k0 = 2.0 * p.ks * p.l * p.l;
         let pivot_for = |k: f64| {
@@ -80,14 +81,17 @@ impl StiffnessMap {
         0.5 * deflection * deflection * self.dk_dtheta(theta_r)
     }
 
+    /// `k` (N m/rad) clamped into [k_min, k_max].
     pub fn clamp(&self, k: f64) -> f64 {
         k.clamp(self.k_min, self.k_max)
     }
 
+    /// The lower stop's stiffness, N m/rad.
     pub fn k_min(&self) -> f64 {
         self.k_min
     }
 
+    /// The upper stop's stiffness, N m/rad.
     pub fn k_max(&self) -> f64 {
         self.k_max
     }

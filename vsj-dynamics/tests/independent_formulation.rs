@@ -3,6 +3,9 @@
 //! `M = sum m Jv^T Jv + J Jw^T Jw`, their analytic derivatives give dM/dx, and the Coriolis /
 //! centrifugal terms come from the Christoffel symbols of the first kind.
 
+// Index loops read as the formulas they implement (M[a][b], Gamma_abd).
+#![allow(clippy::needless_range_loop)]
+
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use vsj_dynamics::nalgebra::{Cholesky, Vector2};

@@ -260,8 +260,10 @@ fn adjustment_motor_stops_are_inelastic() {
 
 #[test]
 fn brake_and_direct_mode_conventions() {
-    let mut params = Params::default();
-    params.stiffness_mode = StiffnessMode::Direct;
+    let params = Params {
+        stiffness_mode: StiffnessMode::Direct,
+        ..Params::default()
+    };
     let mut plant = Plant::new(params, 0.0).unwrap();
     plant.inputs_mut().tau_d = vec![0.01, 0.0];
     plant.advance(H).unwrap();
