@@ -34,6 +34,7 @@
   <LogCategories>
     <Category name="logEvents" description="Steps, state changes and other events"/>
     <Category name="logStatusError" description="Errors: refused calls and values"/>
+    <Category name="logStatusWarning" description="Warnings: inputs saturated at a physical limit"/>
   </LogCategories>
   <DefaultExperiment startTime="0" stopTime="5" stepSize="0.01"/>
   <ModelVariables>
@@ -368,6 +369,14 @@
     <!-- index 83 -->
     <ScalarVariable name="contact" valueReference="82" description="True while the scheduled impact force acts (t0 &lt;= t &lt; t0 + duration)" causality="output" variability="discrete">
       <Boolean/>
+    </ScalarVariable>
+    <!-- index 84 -->
+    <ScalarVariable name="joint[1].tau_r_max" valueReference="83" description="Adjustment-motor peak torque of joint 1: tau_r[1] is saturated at +- this. The default, the largest finite double, never binds (the reference motor's peak is 20 N.m)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="N.m" start="1.7976931348623157e308"/>
+    </ScalarVariable>
+    <!-- index 85 -->
+    <ScalarVariable name="joint[2].tau_r_max" valueReference="84" description="Adjustment-motor peak torque of joint 2: tau_r[2] is saturated at +- this. The default, the largest finite double, never binds (the reference motor's peak is 20 N.m)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="N.m" start="1.7976931348623157e308"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>

@@ -183,10 +183,11 @@ pub struct MotorLimits {
 }
 
 impl Default for MotorLimits {
+    /// The reference adjustment motor's peak torque and top speed (`vsj_dynamics::params`).
     fn default() -> Self {
         Self {
-            tau_max: 10.0,
-            v_max: 30.0,
+            tau_max: vsj_dynamics::params::ADJUST_MOTOR_PEAK_TORQUE,
+            v_max: vsj_dynamics::params::ADJUST_MOTOR_TOP_SPEED,
         }
     }
 }

@@ -3,7 +3,7 @@
 
 use thiserror::Error;
 use vsj_dynamics::integrator::{OdeSystem, Rk4};
-use vsj_dynamics::{AdjustMotor, Outputs, Params, Plant, StepError};
+use vsj_dynamics::{AdjustMotor, MotorMode, Outputs, Params, Plant, StepError};
 
 use crate::metrics::Trajectory;
 use crate::policy::{Command, Policy, PolicyError};
@@ -94,9 +94,10 @@ pub fn trajectory(samples: &[Sample]) -> Trajectory {
 }
 
 /// One adjustment motor `J_r thdd + phi_r thd = tau - tau_R(theta_r, s(t))` (SPEC.md §1) under ABSMC: the
-/// physics crate's [`AdjustMotor`] (its equation of motion and its inelastic stops at `[0, theta_r_max]`),
-/// integrated by [`Rk4`] at `control_dt / substeps` with the controller's torque held over each control step and
-/// the stop rule applied after each RK4 step. The deflection `s(t)` (rad) is a given signal: it makes `tau_R` a
+/// physics crate's [`AdjustMotor`] (its equation of motion in its mode, free or on a stop, and its inelastic
+/// stops at `[0, theta_r_max]`), integrated by [`Rk4`] at `control_dt / substeps` with the controller's torque
+/// held over each control step and the stop rule ([`AdjustMotor::settle`]) applied after each RK4 step (the
+/// plant locates the stops in time; the rig finds them to within one RK4 step). The deflection `s(t)` (rad) is a given signal: it makes `tau_R` a
 /// disturbance the controller does not know.
 pub struct AdjustMotorRig<'a> {
     /// The true motor: its `jr` and `phir` are used.
@@ -127,6 +128,7 @@ pub struct MotorRecord {
 /// The rig's motor state `[theta_r, theta_r_dot]` (rad, rad/s) as the integrator sees it.
 struct RigMotor<'a> {
     motor: AdjustMotor,
+    mode: MotorMode,
     map: &'a vsj_dynamics::StiffnessMap,
     deflection: &'a dyn Fn(f64) -> f64,
     /// N m, held over the control step
@@ -136,13 +138,21 @@ struct RigMotor<'a> {
 impl OdeSystem for RigMotor<'_> {
     fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) {
         let tau_resist = self.map.resistance_torque(x[0], (self.deflection)(t));
-        (dx[0], dx[1]) = self.motor.derivative(x[0], x[1], self.torque, tau_resist);
+        (dx[0], dx[1]) = self
+            .motor
+            .derivative(self.mode, x[1], self.torque, tau_resist);
     }
-    fn project(&mut self, x: &mut [f64]) -> bool {
-        let (mut theta, mut theta_dot) = (x[0], x[1]);
-        let changed = self.motor.apply_stop(&mut theta, &mut theta_dot);
-        (x[0], x[1]) = (theta, theta_dot);
-        changed
+}
+
+impl RigMotor<'_> {
+    /// The stop rule at time `t` (s).
+    fn settle(&mut self, t: f64, x: &mut [f64; 2]) {
+        let s = (self.deflection)(t);
+        let (map, torque) = (self.map, self.torque);
+        let [theta, theta_dot] = x;
+        self.motor.settle(&mut self.mode, theta, theta_dot, |at| {
+            torque - map.resistance_torque(at, s)
+        });
     }
 }
 
@@ -159,12 +169,14 @@ impl AdjustMotorRig<'_> {
         let h = self.control_dt / self.substeps as f64;
         let mut system = RigMotor {
             motor: AdjustMotor::new(self.joint, self.map),
+            mode: MotorMode::Free,
             map: self.map,
             deflection,
             torque: 0.0,
         };
         let mut rk4 = Rk4::new(2);
         let mut x = [theta0, 0.0];
+        system.settle(0.0, &mut x);
         let mut record = MotorRecord::default();
         let steps = (duration / self.control_dt).round() as usize;
         for j in 0..steps {
@@ -177,8 +189,10 @@ impl AdjustMotorRig<'_> {
             record.error.push(absmc.last_terms().error);
             record.torque.push(tau);
             system.torque = tau;
+            system.settle(t, &mut x);
             for m in 0..self.substeps {
                 rk4.step(&mut system, t + m as f64 * h, &mut x, h);
+                system.settle(t + (m + 1) as f64 * h, &mut x);
             }
         }
         Ok(record)

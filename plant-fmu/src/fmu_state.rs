@@ -13,7 +13,9 @@ use vsj_dynamics::plant::{Inputs, Snapshot};
 use vsj_dynamics::Params;
 
 pub const MAGIC: &[u8; 8] = b"VSJSTATE";
-pub const FORMAT_VERSION: u32 = 1;
+/// Version 2 (this one) adds the adjustment motors' stop modes and the motors' peak torques;
+/// version 1 states (written before them) are refused, never misread.
+pub const FORMAT_VERSION: u32 = 2;
 /// Largest payload accepted when decoding, bytes.
 const PAYLOAD_LIMIT: usize = 1 << 20;
 
@@ -89,8 +91,14 @@ pub fn deserialize(bytes: &[u8]) -> Result<StateRecord, String> {
     }
     let version = r.u32("format version")?;
     if version != FORMAT_VERSION {
+        let why = if version < FORMAT_VERSION {
+            "it was saved by an older build of this FMU, whose state lacks the adjustment motors' \
+             stop modes and peak torques"
+        } else {
+            "it was saved by a newer build of this FMU"
+        };
         return Err(format!(
-            "state format version {version} is not supported (expected {FORMAT_VERSION})"
+            "state format version {version} is not supported (expected {FORMAT_VERSION}): {why}"
         ));
     }
     let guid_len = r.u32("GUID length")? as usize;
@@ -167,12 +175,17 @@ mod tests {
         for n in 0..bytes.len() {
             assert!(deserialize(&bytes[..n]).is_err(), "truncated to {n}");
         }
-        let mut other = bytes.clone();
-        other[8..12].copy_from_slice(&2u32.to_le_bytes());
-        let body = other.len() - 4;
-        let crc = crc32fast::hash(&other[..body]);
-        other[body..].copy_from_slice(&crc.to_le_bytes());
-        let err = deserialize(&other).unwrap_err();
-        assert!(err.contains("version 2"), "{err}");
+        for (version, why) in [(1u32, "older build"), (3, "newer build")] {
+            let mut other = bytes.clone();
+            other[8..12].copy_from_slice(&version.to_le_bytes());
+            let body = other.len() - 4;
+            let crc = crc32fast::hash(&other[..body]);
+            other[body..].copy_from_slice(&crc.to_le_bytes());
+            let err = deserialize(&other).unwrap_err();
+            assert!(
+                err.contains(&format!("version {version} ")) && err.contains(why),
+                "{err}"
+            );
+        }
     }
 }

@@ -52,6 +52,8 @@ pub struct Instance {
     start_time: f64,
     stop_time: Option<f64>,
     terminate_simulation: bool,
+    /// Per joint: whether the saturation of `tau_r` at `joint[i].tau_r_max` was logged (once).
+    saturation_logged: Vec<bool>,
 }
 
 fn is_close(a: f64, b: f64) -> bool {
@@ -76,12 +78,15 @@ impl Instance {
             start_time: 0.0,
             stop_time: None,
             terminate_simulation: false,
+            saturation_logged: vec![false; n],
         }
     }
 
     pub fn log(&self, severity: Severity, message: &str) {
         if severity >= Severity::Discard {
             self.logger.log(severity, "logStatusError", message);
+        } else if severity == Severity::Warning {
+            self.logger.log(severity, "logStatusWarning", message);
         } else if self.log_events {
             self.logger.log(severity, "logEvents", message);
         }
@@ -95,10 +100,11 @@ impl Instance {
                         "log category [{i}] must not be NULL"
                     )))
                 }
-                Some("logEvents") | Some("logStatusError") => {}
+                Some("logEvents") | Some("logStatusError") | Some("logStatusWarning") => {}
                 Some(other) => {
                     return Err(Refusal::error(format!(
-                        "log category [{i}] must be logEvents or logStatusError, got {other:?}"
+                        "log category [{i}] must be logEvents, logStatusError or \
+                         logStatusWarning, got {other:?}"
                     )))
                 }
             }
@@ -330,6 +336,28 @@ impl Instance {
                 return Err(Refusal::error(format!(
                     "a step of {h} from {t} passes the stop time {stop}"
                 )));
+            }
+        }
+        for (i, (tau, joint)) in self
+            .inputs
+            .tau_r
+            .iter()
+            .zip(&self.params.joints)
+            .enumerate()
+        {
+            if tau.abs() > joint.tau_r_max && !self.saturation_logged[i] {
+                self.saturation_logged[i] = true;
+                self.logger.log(
+                    Severity::Warning,
+                    "logStatusWarning",
+                    &format!(
+                        "tau_r[{}] = {tau} N.m exceeds joint[{}].tau_r_max = {} N.m: the motor \
+                         torque is saturated at the limit (logged once per joint)",
+                        i + 1,
+                        i + 1,
+                        joint.tau_r_max
+                    ),
+                );
             }
         }
         plant.inputs_mut().clone_from(&self.inputs);

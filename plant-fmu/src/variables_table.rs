@@ -89,4 +89,6 @@ pub const VARIABLES: &[Variable] = &[
     Variable { name: "momentum.L", vr: 80, kind: Kind::Real, causality: Causality::Output, variability: Variability::Continuous, unit: Some("N.m.s"), slot: Slot::Output(Output::MomentumL) },
     Variable { name: "energy", vr: 81, kind: Kind::Real, causality: Causality::Output, variability: Variability::Continuous, unit: Some("J"), slot: Slot::Output(Output::Energy) },
     Variable { name: "contact", vr: 82, kind: Kind::Boolean, causality: Causality::Output, variability: Variability::Discrete, unit: None, slot: Slot::Output(Output::Contact) },
+    Variable { name: "joint[1].tau_r_max", vr: 83, kind: Kind::Real, causality: Causality::Parameter, variability: Variability::Fixed, unit: Some("N.m"), slot: Slot::Param(Param::JointTauRMax(0)) },
+    Variable { name: "joint[2].tau_r_max", vr: 84, kind: Kind::Real, causality: Causality::Parameter, variability: Variability::Fixed, unit: Some("N.m"), slot: Slot::Param(Param::JointTauRMax(1)) },
 ];

@@ -1,7 +1,10 @@
 """An independent model of the VSJ space manipulator (SPEC.md section 1), written from scratch in
 numpy for the tests: the Lagrangian mass matrix from explicit COM Jacobians, Coriolis terms from
 dM/dx (c = Mdot xd - 1/2 d(xd^T M xd)/dx), and scipy's DOP853 at rtol 1e-11 as the integrator.
-It shares no code with the Rust physics crate."""
+The adjustment motors' hard stops (SPEC.md section 2, "stops") are located in time as terminal
+events of solve_ivp: a free motor arrives when its angle reaches a stop (put there at rest), and a
+motor on a stop departs when the net torque at rest turns inward. It shares no code with the Rust
+physics crate."""
 
 import math
 
@@ -28,6 +31,7 @@ class Params:
         self.k_min, self.k_max = 500.0, 3000.0
         self.t0, self.duration, self.F = 2.0, 0.1, (30.0, 40.0)
         self.init_k = [3000.0] * N_LINKS
+        self.tau_r_max = [math.inf] * N_LINKS
         self.mode = 0
         for key, value in overrides.items():
             setattr(self, key, value)
@@ -107,7 +111,61 @@ def mass_matrix_and_bias(p, x, xd):
     return M, mdot @ xd - grad, jacobian(tip), point(x, tip)
 
 
-def rhs(p, y, drive):
+FREE, LOW, HIGH = "free", "low", "high"
+
+
+def rest_torque(p, y, drive, i, theta_r):
+    """tau_r - tau_R of motor i at rest at theta_r, with the deflection of y."""
+    s = y[3 + i] - y[2 * NQ + i] / p.N[i]
+    return drive["tau_r"][i] - 0.5 * s * s * p.stiffness(theta_r)[1]
+
+
+def settle(p, y, drive, modes):
+    """The stop rule at an instant: arrivals put a motor on its stop at rest; a motor on a stop
+    leaves it when the net torque at rest points inward."""
+    for i in range(N_LINKS):
+        ir, iv = 2 * NQ + 4 + i, 2 * NQ + 6 + i
+        if modes[i] == FREE:
+            if y[ir] < 0.0 or (y[ir] == 0.0 and y[iv] <= 0.0):
+                modes[i], y[ir], y[iv] = LOW, 0.0, 0.0
+            elif y[ir] > p.theta_r_max or (y[ir] == p.theta_r_max and y[iv] >= 0.0):
+                modes[i], y[ir], y[iv] = HIGH, p.theta_r_max, 0.0
+        if modes[i] == LOW and rest_torque(p, y, drive, i, 0.0) > 0.0:
+            modes[i] = FREE
+        elif modes[i] == HIGH and rest_torque(p, y, drive, i, p.theta_r_max) < 0.0:
+            modes[i] = FREE
+
+
+def stop_events(p, drive, modes):
+    """One terminal event per motor and stop, each crossing from > 0 to < 0 when it fires."""
+    events = []
+    for i in range(N_LINKS):
+        ir = 2 * NQ + 4 + i
+        if modes[i] == FREE:
+            funcs = [lambda t, y, ir=ir: y[ir], lambda t, y, ir=ir: p.theta_r_max - y[ir]]
+        elif modes[i] == LOW:
+            funcs = [lambda t, y, i=i: -rest_torque(p, y, drive, i, 0.0)]
+        else:
+            funcs = [lambda t, y, i=i: rest_torque(p, y, drive, i, p.theta_r_max)]
+        for side, f in enumerate(funcs):
+            f.terminal, f.direction = True, -1
+            events.append((i, side if modes[i] == FREE else None, f))
+    return events
+
+
+def on_event(p, y, drive, modes, i, side):
+    """An event of motor i fired: a free motor arrives at the stop of `side` (0 low, 1 high), a
+    motor on a stop departs."""
+    ir, iv = 2 * NQ + 4 + i, 2 * NQ + 6 + i
+    if modes[i] == FREE:
+        modes[i] = LOW if side == 0 else HIGH
+        y[ir], y[iv] = (0.0 if side == 0 else p.theta_r_max), 0.0
+        settle(p, y, drive, modes)
+    else:
+        modes[i] = FREE
+
+
+def rhs(p, y, drive, modes=None):
     x, xd = y[:NQ], y[NQ:2 * NQ]
     th_d, thd_d = y[2 * NQ:2 * NQ + 2], y[2 * NQ + 2:2 * NQ + 4]
     th_r, thd_r = y[2 * NQ + 4:2 * NQ + 6], y[2 * NQ + 6:2 * NQ + 8]
@@ -125,7 +183,7 @@ def rhs(p, y, drive):
         else:
             dy[2 * NQ + i] = thd_d[i]
             dy[2 * NQ + 2 + i] = (drive["tau_d"][i] - p.phid[i] * thd_d[i] + k / p.N[i] * s) / p.Jd[i]
-        if p.mode == 0:
+        if p.mode == 0 and (modes is None or modes[i] == FREE):
             dy[2 * NQ + 4 + i] = thd_r[i]
             dy[2 * NQ + 6 + i] = (drive["tau_r"][i] - 0.5 * s * s * dk - p.phir[i] * thd_r[i]) / p.Jr[i]
     dy[NQ:2 * NQ] = np.linalg.solve(M, Q)
@@ -162,24 +220,31 @@ def observe(p, y, k_direct):
         out[f"qd[{i + 1}]"] = xd[3 + i]
         out[f"theta_d_dot[{i + 1}]"] = y[2 * NQ + 2 + i]
         out[f"theta_r[{i + 1}]"] = th_r
+        out[f"theta_r_dot[{i + 1}]"] = y[2 * NQ + 6 + i]
         out[f"k[{i + 1}]"] = k
         out[f"deflection[{i + 1}]"] = s
     out["energy"] = energy
     return out
 
 
-def simulate(p, steps, h, inputs=lambda t: {}):
-    """Co-simulation semantics of SPEC section 2: inputs sampled at each communication point and held."""
+def simulate(p, steps, h, inputs=lambda t: {}, events=None):
+    """Co-simulation semantics of SPEC section 2: inputs sampled at each communication point and held.
+    `events`, a list, receives (t, joint, "arrival" or "departure") of every stop event."""
     y = np.zeros(2 * NQ + 4 * N_LINKS)
     for i in range(N_LINKS):
         y[2 * NQ + 4 + i] = p.theta_for(p.init_k[i])
     k_direct = list(p.init_k)
+    modes = [FREE] * N_LINKS
+    if p.mode == 0:
+        settle(p, y, {"tau_r": [0.0] * N_LINKS}, modes)
+    log = events if events is not None else []
     rows = [dict(observe(p, y, k_direct), time=0.0)]
     for n in range(steps):
         t = n * h
         u = {"tau_d": [0.0] * N_LINKS, "tau_r": [0.0] * N_LINKS, "brake": [False] * N_LINKS,
              "k_cmd": [3000.0] * N_LINKS, "tau_base": 0.0, "F_ext": (0.0, 0.0)}
         u.update(inputs(t))
+        u["tau_r"] = [min(max(v, -m), m) for v, m in zip(u["tau_r"], p.tau_r_max)]
         if p.mode == 1:
             k_direct = [min(max(k, p.k_min), p.k_max) for k in u["k_cmd"]]
         for i in range(N_LINKS):
@@ -190,8 +255,29 @@ def simulate(p, steps, h, inputs=lambda t: {}):
             hit = p.t0 <= 0.5 * (a + b) < p.t0 + p.duration
             force = (u["F_ext"][0] + (p.F[0] if hit else 0.0), u["F_ext"][1] + (p.F[1] if hit else 0.0))
             drive = dict(u, force=force, k_direct=k_direct)
-            sol = solve_ivp(lambda _t, yy: rhs(p, yy, drive), (a, b), y, method="DOP853", rtol=1e-11, atol=1e-13)
-            assert sol.success, sol.message
-            y = sol.y[:, -1]
+            if p.mode == 1:
+                sol = solve_ivp(lambda _t, yy: rhs(p, yy, drive), (a, b), y, method="DOP853", rtol=1e-11, atol=1e-13)
+                assert sol.success, sol.message
+                y = sol.y[:, -1]
+                continue
+            y = np.array(y)
+            settle(p, y, drive, modes)
+            while True:
+                watched = stop_events(p, drive, modes)
+                sol = solve_ivp(lambda _t, yy: rhs(p, yy, drive, modes), (a, b), y, method="DOP853",
+                                rtol=1e-11, atol=1e-13, events=[f for _, _, f in watched])
+                assert sol.success, sol.message
+                if sol.status != 1:
+                    y = sol.y[:, -1]
+                    break
+                fired = min((times[0], j) for j, times in enumerate(sol.t_events) if len(times))
+                a, j = fired
+                y = np.array(sol.y_events[j][0])
+                i, side, _ = watched[j]
+                log.append((a, i + 1, "arrival" if modes[i] == FREE else "departure"))
+                on_event(p, y, drive, modes, i, side)
+                if a >= b:
+                    break
+            settle(p, y, drive, modes)
         rows.append(dict(observe(p, y, k_direct), time=t + h))
     return rows

@@ -5,20 +5,39 @@
 //!   ABSMC rig.
 //!
 //! The caller splits time at input discontinuities; inside one call the right-hand side must be
-//! smooth except for what `OdeSystem::project` handles (the hard stops).
+//! smooth. Discrete modes (the adjustment motors' stops) change at events: [`Events`] describes
+//! them, and [`Dopri5::integrate_to_event`] ends the integration at the first one.
 
 use thiserror::Error;
 
-/// A first-order system `dy/dt = f(t, y)` with an optional projection after each accepted step.
+/// A first-order system `dy/dt = f(t, y)`.
 pub trait OdeSystem {
     /// Writes `f(t, y)` into `dy` (`t` in s; `y` and `dy` of the system's dimension).
     fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]);
-    /// Maps the state back onto its admissible set after a step; returns true when it changed
-    /// `y`. The default changes nothing.
-    fn project(&mut self, _y: &mut [f64]) -> bool {
-        false
-    }
 }
+
+/// Event functions of a system with discrete modes, watched by [`Dopri5::integrate_to_event`]:
+/// each `g_i(t, y)` is >= 0 while the system's current mode holds, and an event is the first
+/// time one of them becomes negative.
+pub trait Events: OdeSystem {
+    /// Number of event functions.
+    fn event_count(&self) -> usize;
+    /// Writes the event functions at `(t, y)` into `g` (of length [`Self::event_count`]).
+    fn event_functions(&mut self, t: f64, y: &[f64], g: &mut [f64]);
+}
+
+/// An event located by [`Dopri5::integrate_to_event`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Event {
+    /// Its time, s: to within [`EVENT_TIME_TOLERANCE`] (relative to max(1, |t|)), on the side
+    /// where the event function is already negative.
+    pub t: f64,
+    /// Which event function fired.
+    pub index: usize,
+}
+
+/// Relative width (to max(1, |t|)) to which an event's time is bracketed.
+pub const EVENT_TIME_TOLERANCE: f64 = 1e-14;
 
 /// Step-size control settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -78,6 +97,14 @@ pub enum IntegrationError {
         /// Time asked for, s.
         t1: f64,
     },
+    /// More events than a step may hold: modes switching without end (chattering).
+    #[error("more than {limit} events within one step, at t = {t}")]
+    TooManyEvents {
+        /// Time reached, s.
+        t: f64,
+        /// The limit.
+        limit: usize,
+    },
 }
 
 /// Most step attempts (accepted and rejected) in one `integrate` call: Hairer's NMAX of
@@ -115,6 +142,13 @@ const B3: f64 = 500.0 / 1113.0;
 const B4: f64 = 125.0 / 192.0;
 const B5: f64 = -2187.0 / 6784.0;
 const B6: f64 = 11.0 / 84.0;
+// dense output (Hairer's CONTD5): the fourth-order continuous extension
+const D1: f64 = -12715105075.0 / 11282082432.0;
+const D3: f64 = 87487479700.0 / 32700410799.0;
+const D4: f64 = -10690763975.0 / 1880347072.0;
+const D5: f64 = 701980252875.0 / 199316789632.0;
+const D6: f64 = -1453857185.0 / 822651844.0;
+const D7: f64 = 69997945.0 / 29380423.0;
 // error coefficients: b - b* of the embedded 4th-order solution
 const E1: f64 = 71.0 / 57600.0;
 const E3: f64 = -71.0 / 16695.0;
@@ -146,6 +180,12 @@ pub struct Dopri5 {
     k: [Vec<f64>; 7],
     stage: Vec<f64>,
     y_new: Vec<f64>,
+    /// the state at the start of the last accepted step (for the dense output)
+    y_old: Vec<f64>,
+    /// event functions at the start and end of a step, and at a trial point
+    g_old: Vec<f64>,
+    g_new: Vec<f64>,
+    g_trial: Vec<f64>,
     /// step size the controller proposes next, s (0 = not yet chosen)
     pub next_step: f64,
     /// largest |y_i| seen so far: the error scale is relative to each component's magnitude
@@ -160,6 +200,10 @@ impl Dopri5 {
             k: std::array::from_fn(|_| vec![0.0; dim]),
             stage: vec![0.0; dim],
             y_new: vec![0.0; dim],
+            y_old: vec![0.0; dim],
+            g_old: Vec::new(),
+            g_new: Vec::new(),
+            g_trial: Vec::new(),
             next_step: 0.0,
             magnitude: vec![0.0; dim],
         }
@@ -276,18 +320,193 @@ impl Dopri5 {
                     return Ok(stats);
                 }
                 h = proposal;
-                if sys.project(y) {
-                    sys.rhs(t, y, &mut self.k[0]);
-                    stats.evaluations += 1;
-                } else {
-                    let (first, rest) = self.k.split_at_mut(1);
-                    first[0].copy_from_slice(&rest[5]); // FSAL
-                }
+                let (first, rest) = self.k.split_at_mut(1);
+                first[0].copy_from_slice(&rest[5]); // FSAL
             } else {
                 stats.rejected += 1;
                 rejected_last = true;
                 h *= (0.9 * err.powf(-0.2)).clamp(0.2, 1.0);
             }
+        }
+    }
+
+    /// The dense output of the last step, from `(t, y_old)` over `h`, at `t + theta h` (theta in
+    /// [0, 1]) into `out`: Hairer's fourth-order continuous extension of DOPRI5.
+    fn dense(&self, h: f64, theta: f64, out: &mut [f64]) {
+        let [k1, _, k3, k4, k5, k6, k7] = &self.k;
+        let eta = 1.0 - theta;
+        for (i, o) in out.iter_mut().enumerate() {
+            let (y0, y1) = (self.y_old[i], self.y_new[i]);
+            let r2 = y1 - y0;
+            let r3 = h * k1[i] - r2;
+            let r4 = r2 - h * k7[i] - r3;
+            let r5 =
+                h * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
+            *o = y0 + theta * (r2 + eta * (r3 + theta * (r4 + eta * r5)));
+        }
+    }
+
+    /// The earliest event of the last step (from `(t, y_old)` over `h`, with the event functions
+    /// `g_old` at its start and `g_new` at its end): for each function that became negative, its
+    /// crossing is bracketed on the dense output by the Illinois method. Returns the fraction of
+    /// the step and the function; leaves the state there in `stage`.
+    fn locate<S: Events>(&mut self, sys: &mut S, t: f64, h: f64) -> (f64, usize) {
+        let mut best: Option<(f64, usize)> = None;
+        let width = EVENT_TIME_TOLERANCE * t.abs().max(1.0) / h;
+        let mut y_trial = std::mem::take(&mut self.stage);
+        for index in 0..self.g_new.len() {
+            if self.g_new[index] >= 0.0 {
+                continue;
+            }
+            let (mut a, mut b) = (0.0, best.map_or(1.0, |(theta, _)| theta));
+            let (mut ga, mut gb) = (self.g_old[index].max(0.0), {
+                self.dense(h, b, &mut y_trial);
+                sys.event_functions(t + b * h, &y_trial, &mut self.g_trial);
+                self.g_trial[index]
+            });
+            if gb >= 0.0 {
+                continue; // crosses only after an earlier event
+            }
+            let mut side = 0i8;
+            for _ in 0..200 {
+                if b - a <= width {
+                    break;
+                }
+                let secant = b - gb * (b - a) / (gb - ga);
+                let c = if secant > a && secant < b {
+                    secant
+                } else {
+                    0.5 * (a + b)
+                };
+                self.dense(h, c, &mut y_trial);
+                sys.event_functions(t + c * h, &y_trial, &mut self.g_trial);
+                let gc = self.g_trial[index];
+                if gc < 0.0 {
+                    (b, gb) = (c, gc);
+                    if side == -1 {
+                        ga *= 0.5; // Illinois: the retained end's value halved
+                    }
+                    side = -1;
+                } else {
+                    (a, ga) = (c, gc);
+                    if side == 1 {
+                        gb *= 0.5;
+                    }
+                    side = 1;
+                }
+            }
+            if best.is_none_or(|(theta, _)| b < theta) {
+                best = Some((b, index));
+            }
+        }
+        let (theta, index) = best.expect("an event function became negative");
+        self.dense(h, theta, &mut y_trial);
+        self.stage = y_trial;
+        (theta, index)
+    }
+
+    /// Integrates `y` from `t0` towards `t1` adaptively, like [`Self::integrate`], and stops at
+    /// the first event of `sys` (the first time one of its event functions becomes negative),
+    /// located on the dense output of the step that crossed it. Returns the work done and the
+    /// event, with `y` the state at the event's time; or no event, with `y` at `t1`.
+    ///
+    /// The event functions must be >= 0 at the start; a negative one is an event at `t0`.
+    pub fn integrate_to_event<S: Events>(
+        &mut self,
+        sys: &mut S,
+        y: &mut [f64],
+        t0: f64,
+        t1: f64,
+        tol: &Tolerance,
+    ) -> Result<(IntegrationStats, Option<Event>), IntegrationError> {
+        let mut stats = IntegrationStats::default();
+        let mut t = t0;
+        if t1 <= t0 {
+            return Ok((stats, None));
+        }
+        if !y.iter().all(|v| v.is_finite()) {
+            return Err(IntegrationError::NonFinite { t });
+        }
+        let count = sys.event_count();
+        for g in [&mut self.g_old, &mut self.g_new, &mut self.g_trial] {
+            g.resize(count, 0.0);
+        }
+        sys.event_functions(t, y, &mut self.g_old);
+        if let Some(index) = self.g_old.iter().position(|g| *g < 0.0) {
+            return Ok((stats, Some(Event { t, index })));
+        }
+        sys.rhs(t, y, &mut self.k[0]);
+        stats.evaluations += 1;
+        let mut h = if self.next_step > 0.0 {
+            self.next_step
+        } else {
+            tol.max_step
+        };
+        let mut rejected_last = false;
+        loop {
+            h = h.min(tol.max_step);
+            let remaining = t1 - t;
+            let last = h >= remaining * (1.0 - 1e-12);
+            if last {
+                h = remaining;
+            }
+            if h <= 1e-14 * t.abs().max(1.0) {
+                return Err(IntegrationError::StepUnderflow { t, h });
+            }
+            if stats.accepted + stats.rejected >= MAX_ATTEMPTS {
+                return Err(IntegrationError::TooManySteps { t, t1 });
+            }
+            let err = self.attempt(sys, t, y, h, Some(tol));
+            stats.evaluations += 6;
+            if !err.is_finite() {
+                h *= 0.1;
+                stats.rejected += 1;
+                rejected_last = true;
+                continue;
+            }
+            if err > 1.0 {
+                stats.rejected += 1;
+                rejected_last = true;
+                h *= (0.9 * err.powf(-0.2)).clamp(0.2, 1.0);
+                continue;
+            }
+            stats.accepted += 1;
+            self.y_old.copy_from_slice(y);
+            y.copy_from_slice(&self.y_new);
+            for (m, v) in self.magnitude.iter_mut().zip(y.iter()) {
+                *m = m.max(v.abs());
+            }
+            let t_end = if last { t1 } else { t + h };
+            let mut factor = if err == 0.0 {
+                5.0
+            } else {
+                (0.9 * err.powf(-0.2)).clamp(0.2, 5.0)
+            };
+            if rejected_last {
+                factor = factor.min(1.0);
+            }
+            rejected_last = false;
+            let proposal = (h * factor).min(tol.max_step);
+            if !last || proposal > self.next_step {
+                self.next_step = proposal;
+            }
+            let mut g_new = std::mem::take(&mut self.g_new);
+            sys.event_functions(t_end, y, &mut g_new);
+            self.g_new = g_new;
+            if self.g_new.iter().any(|g| *g < 0.0) {
+                let (theta, index) = self.locate(sys, t, h);
+                let t_event = if theta >= 1.0 { t_end } else { t + theta * h };
+                y.copy_from_slice(&self.stage);
+                return Ok((stats, Some(Event { t: t_event, index })));
+            }
+            if last {
+                return Ok((stats, None));
+            }
+            t = t_end;
+            std::mem::swap(&mut self.g_old, &mut self.g_new);
+            h = proposal;
+            let (first, rest) = self.k.split_at_mut(1);
+            first[0].copy_from_slice(&rest[5]); // FSAL
         }
     }
 
@@ -306,7 +525,6 @@ impl Dopri5 {
             sys.rhs(t, y, &mut self.k[0]);
             self.attempt(sys, t, y, h, None);
             y.copy_from_slice(&self.y_new);
-            sys.project(y);
         }
         IntegrationStats {
             accepted: steps as u64,
@@ -317,7 +535,8 @@ impl Dopri5 {
 }
 
 /// The classic fourth-order Runge-Kutta method at a fixed step, with its stage buffers; keep one
-/// per system to avoid allocation.
+/// per system to avoid allocation. It locates no events: a user with modes applies its mode rule
+/// between steps.
 #[derive(Clone, Debug)]
 pub struct Rk4 {
     k: [Vec<f64>; 4],
@@ -333,11 +552,9 @@ impl Rk4 {
         }
     }
 
-    /// One step of size `h` (s) from `(t, y)`, in place, then `sys.project(y)`; returns what the
-    /// projection returned.
-    ///
+    /// One step of size `h` (s) from `(t, y)`, in place:
     /// `y + h/6 (k1 + 2 k2 + 2 k3 + k4)` with the stages at `t`, `t + h/2`, `t + h/2` and `t + h`.
-    pub fn step<S: OdeSystem>(&mut self, sys: &mut S, t: f64, y: &mut [f64], h: f64) -> bool {
+    pub fn step<S: OdeSystem>(&mut self, sys: &mut S, t: f64, y: &mut [f64], h: f64) {
         let Self { k, stage } = self;
         sys.rhs(t, y, &mut k[0]);
         for ((st, &y_i), &k_i) in stage.iter_mut().zip(y.iter()).zip(&k[0]) {
@@ -356,7 +573,6 @@ impl Rk4 {
         for (j, y_j) in y.iter_mut().enumerate() {
             *y_j += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
         }
-        sys.project(y)
     }
 
     /// Integrates `y` from `t0` to `t1` (s) in `steps` equal steps.

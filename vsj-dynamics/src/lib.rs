@@ -31,10 +31,10 @@ pub mod plant;
 pub mod rnea;
 pub mod stiffness;
 
-pub use adjust_motor::AdjustMotor;
+pub use adjust_motor::{AdjustMotor, MotorMode, Transition};
 pub use model::{Drive, Model, Momentum, StateLayout, Workspace};
 /// The linear-algebra crate of the workspace's matrices and planar vectors, re-exported.
 pub use nalgebra;
 pub use params::{ParamError, Params, StiffnessMode};
-pub use plant::{Inputs, Outputs, Plant, Snapshot, StepError};
+pub use plant::{Inputs, Outputs, Plant, Snapshot, StepError, StopEvent};
 pub use stiffness::StiffnessMap;

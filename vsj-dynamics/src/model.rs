@@ -1,7 +1,7 @@
 //! The constant model (bodies, joints, mechanism) and the mutable workspace of one evaluation,
 //! split as in Pinocchio's `Model`/`Data`, plus the state layout and the equations of motion.
 
-use crate::adjust_motor::AdjustMotor;
+use crate::adjust_motor::{AdjustMotor, MotorMode, Transition};
 use crate::crba::crba;
 use crate::kinematics::{body_velocities, forward_kinematics};
 use crate::params::{BaseParams, JointParams, LinkParams, ParamError, Params, StiffnessMode};
@@ -86,7 +86,7 @@ impl StateLayout {
     }
 }
 
-/// Inputs held constant over one integration segment.
+/// Inputs, and the motors' discrete modes, held constant over one integration segment.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Drive {
     /// main-motor torque per joint, N m
@@ -101,6 +101,8 @@ pub struct Drive {
     pub tau_base: f64,
     /// joint stiffness in direct mode, N m/rad (ignored in motor mode)
     pub k_direct: Vec<f64>,
+    /// each adjustment motor's mode, free or on a stop (motor mode; ignored in direct mode)
+    pub motor_modes: Vec<MotorMode>,
 }
 
 impl Drive {
@@ -114,6 +116,7 @@ impl Drive {
             tip_force: Vector::zeros(),
             tau_base: 0.0,
             k_direct: vec![k; n],
+            motor_modes: vec![MotorMode::Free; n],
         }
     }
 }
@@ -243,16 +246,108 @@ impl Model {
         y[lay.q(i)] - y[lay.theta_d(i)] / self.joints[i].n
     }
 
-    /// Joint stiffness and dk/dtheta_r for state `y` into `k`, `dk`.
+    /// Joint stiffness (N m/rad) and dk/dtheta_r (N m/rad^2) for state `y` into `k`, `dk`.
+    ///
+    /// In motor mode k is the map's, clamped into [k_min, k_max]: on the stops the map is off by
+    /// rounding (k(theta_r_max) = 3000.0000000000014 for the reference set); beyond them only the
+    /// integrator's stages look.
     pub fn joint_stiffness(&self, y: &[f64], drive: &Drive, k: &mut [f64], dk: &mut [f64]) {
+        let map = &self.stiffness_map;
         for i in 0..self.n() {
             (k[i], dk[i]) = match self.mode {
-                StiffnessMode::Motor => self
-                    .stiffness_map
-                    .stiffness_and_slope(y[self.layout.theta_r(i)]),
+                StiffnessMode::Motor => {
+                    let (k, dk) = map.stiffness_and_slope(y[self.layout.theta_r(i)]);
+                    (map.clamp(k), dk)
+                }
                 StiffnessMode::Direct => (drive.k_direct[i], 0.0),
             };
         }
+    }
+
+    /// The net torque on adjustment motor `i` at rest at the angle `theta_r` (rad),
+    /// `tau_r - tau_R`, N m, with the deflection of state `y` and the (saturated) torque of `drive`.
+    pub fn rest_torque(&self, y: &[f64], drive: &Drive, i: usize, theta_r: f64) -> f64 {
+        let s = self.deflection(y, i);
+        drive.tau_r[i] - 0.5 * s * s * self.stiffness_map.stiffness_and_slope(theta_r).1
+    }
+
+    /// Number of event functions (two per adjustment motor in motor mode, none in direct mode).
+    pub fn event_count(&self) -> usize {
+        match self.mode {
+            StiffnessMode::Motor => 2 * self.n(),
+            StiffnessMode::Direct => 0,
+        }
+    }
+
+    /// The adjustment motors' event functions at state `y` in the modes of `drive` into `g`
+    /// ([`AdjustMotor::event_functions`]; motor i has entries 2i and 2i + 1): each >= 0 while the
+    /// modes hold.
+    pub fn event_functions(&self, y: &[f64], drive: &Drive, g: &mut [f64]) {
+        if self.mode == StiffnessMode::Direct {
+            return;
+        }
+        let lay = self.layout;
+        for (i, motor) in self.adjust_motors.iter().enumerate() {
+            let mode = drive.motor_modes[i];
+            let rest = motor
+                .stop_angle(mode)
+                .map_or(0.0, |stop| self.rest_torque(y, drive, i, stop));
+            let [low, high] = motor.event_functions(mode, y[lay.theta_r(i)], rest);
+            (g[2 * i], g[2 * i + 1]) = (low, high);
+        }
+    }
+
+    /// The stop rule at an instant ([`AdjustMotor::settle`]) for every adjustment motor: updates
+    /// the modes in `drive` and `theta_r`/`theta_r_dot` in `y`, and calls `record(joint,
+    /// transition)` for each transition.
+    pub fn settle_motors(
+        &self,
+        y: &mut [f64],
+        drive: &mut Drive,
+        mut record: impl FnMut(usize, Transition),
+    ) {
+        if self.mode == StiffnessMode::Direct {
+            return;
+        }
+        for i in 0..self.n() {
+            let done = self.settle_motor(i, None, y, drive);
+            done.into_iter().flatten().for_each(|t| record(i, t));
+        }
+    }
+
+    /// The transition of event `index` of [`Self::event_functions`] ([`AdjustMotor::on_event`]).
+    pub fn on_motor_event(
+        &self,
+        index: usize,
+        y: &mut [f64],
+        drive: &mut Drive,
+    ) -> (usize, [Option<Transition>; 2]) {
+        let i = index / 2;
+        (i, self.settle_motor(i, Some(index % 2), y, drive))
+    }
+
+    fn settle_motor(
+        &self,
+        i: usize,
+        event: Option<usize>,
+        y: &mut [f64],
+        drive: &mut Drive,
+    ) -> [Option<Transition>; 2] {
+        let lay = self.layout;
+        let motor = &self.adjust_motors[i];
+        let (mut mode, mut theta, mut theta_dot) = (
+            drive.motor_modes[i],
+            y[lay.theta_r(i)],
+            y[lay.theta_r_dot(i)],
+        );
+        let rest = |stop: f64| self.rest_torque(y, drive, i, stop);
+        let done = match event {
+            Some(which) => motor.on_event(which, &mut mode, &mut theta, &mut theta_dot, rest),
+            None => motor.settle(&mut mode, &mut theta, &mut theta_dot, rest),
+        };
+        drive.motor_modes[i] = mode;
+        (y[lay.theta_r(i)], y[lay.theta_r_dot(i)]) = (theta, theta_dot);
+        done
     }
 
     /// The equations of motion (SPEC.md §1): `dy = f(y)` under the held `drive`.
@@ -315,7 +410,7 @@ impl Model {
                 dy[lay.theta_d_dot(i)] =
                     (drive.tau_d[i] - joint.phid * thd_d + k[i] / joint.n * s) / joint.jd;
             }
-            let (th_r, thd_r) = (y[lay.theta_r(i)], y[lay.theta_r_dot(i)]);
+            let thd_r = y[lay.theta_r_dot(i)];
             match self.mode {
                 StiffnessMode::Direct => {
                     dy[lay.theta_r(i)] = 0.0;
@@ -323,32 +418,13 @@ impl Model {
                 }
                 StiffnessMode::Motor => {
                     let tau_resist = 0.5 * s * s * dk[i];
-                    (dy[lay.theta_r(i)], dy[lay.theta_r_dot(i)]) =
-                        self.adjust_motors[i].derivative(th_r, thd_r, drive.tau_r[i], tau_resist);
+                    (dy[lay.theta_r(i)], dy[lay.theta_r_dot(i)]) = self.adjust_motors[i]
+                        .derivative(drive.motor_modes[i], thd_r, drive.tau_r[i], tau_resist);
                 }
             }
         }
         ws.k = k;
         ws.dk = dk;
-    }
-
-    /// Inelastic hard stops: puts `theta_r` back on a stop it passed and zeroes its velocity.
-    /// Returns true when the state changed.
-    pub fn apply_stops(&self, y: &mut [f64]) -> bool {
-        if self.mode == StiffnessMode::Direct {
-            return false;
-        }
-        let lay = self.layout;
-        let mut changed = false;
-        for (i, motor) in self.adjust_motors.iter().enumerate() {
-            let (ir, iv) = (lay.theta_r(i), lay.theta_r_dot(i));
-            let (mut theta, mut theta_dot) = (y[ir], y[iv]);
-            if motor.apply_stop(&mut theta, &mut theta_dot) {
-                (y[ir], y[iv]) = (theta, theta_dot);
-                changed = true;
-            }
-        }
-        changed
     }
 
     /// Linear momentum and angular momentum about the system COM, of the bodies alone.

@@ -43,6 +43,28 @@ pub struct JointParams {
     pub jr: f64,
     /// adjustment-motor viscous damping, N m s/rad
     pub phir: f64,
+    /// adjustment-motor peak torque, N m: the torque command is saturated at +- this. The
+    /// default, [`TAU_R_MAX_OFF`], never binds.
+    #[serde(default = "tau_r_max_off")]
+    pub tau_r_max: f64,
+}
+
+/// The reference adjustment motor's peak torque at the ball-screw shaft, N m (a modelling
+/// assumption: the paper gives none; `docs/results.md`). The controller's default motor limit.
+pub const ADJUST_MOTOR_PEAK_TORQUE: f64 = 20.0;
+
+/// The reference adjustment motor's top speed, rad/s (6.4 rev/s, 32 mm/s of nut travel at the
+/// 5 mm lead; the damping phi_r = 0.5 alone takes the peak torque, 20 N m, at that speed). The
+/// controller's default motor limit.
+pub const ADJUST_MOTOR_TOP_SPEED: f64 = 40.0;
+
+/// The default of `tau_r_max` (the FMU's `joint[i].tau_r_max`): the largest finite double, so
+/// that no finite torque command is saturated and the plant behaves as if it had no torque limit.
+/// It is finite because the parameter must be (non-finite and non-positive limits are refused).
+pub const TAU_R_MAX_OFF: f64 = f64::MAX;
+
+fn tau_r_max_off() -> f64 {
+    TAU_R_MAX_OFF
 }
 
 /// Lever / ball-screw stiffness mechanism, shared by all joints.
@@ -190,7 +212,8 @@ impl Params {
                     jd: 1e-4,
                     phid: 1e-3,
                     jr: 0.106,
-                    phir: 0.5
+                    phir: 0.5,
+                    tau_r_max: TAU_R_MAX_OFF,
                 };
                 n
             ],
@@ -283,6 +306,11 @@ impl Params {
                 (format!("joint[{i}].phid"), joint.phid, Bound::NonNegative),
                 (format!("joint[{i}].Jr"), joint.jr, Bound::Positive),
                 (format!("joint[{i}].phir"), joint.phir, Bound::NonNegative),
+                (
+                    format!("joint[{i}].tau_r_max"),
+                    joint.tau_r_max,
+                    Bound::Positive,
+                ),
                 (format!("init.k[{i}]"), self.init.k[i - 1], Bound::Positive),
                 (format!("init.q[{i}]"), self.init.q[i - 1], Bound::Finite),
             ]);

@@ -1,8 +1,10 @@
 //! The plant as a co-simulation slave: time, state, held inputs, and `advance(h)`, which
-//! substeps with DOPRI5 and splits exactly at the impact's start and end (SPEC.md §2
-//! "Conventions"). No FMI here: `plant-fmu` wraps this.
+//! substeps with DOPRI5, splits exactly at the impact's start and end, and ends a substep at
+//! each adjustment-motor stop event (an arrival or a departure, located on the dense output)
+//! to apply it there (SPEC.md §2 "Conventions"). No FMI here: `plant-fmu` wraps this.
 
-use crate::integrator::{Dopri5, IntegrationError, IntegrationStats, OdeSystem, Tolerance};
+use crate::adjust_motor::{MotorMode, Transition};
+use crate::integrator::{Dopri5, Events, IntegrationError, IntegrationStats, OdeSystem, Tolerance};
 use crate::kinematics::{body_velocities, forward_kinematics};
 use crate::model::{Drive, Model, Workspace};
 use crate::params::{ImpactParams, ParamError, Params, StiffnessMode};
@@ -165,6 +167,8 @@ pub struct Snapshot {
     pub next_step: f64,
     /// The integrator's error scale: each state component's largest magnitude so far.
     pub magnitude: Vec<f64>,
+    /// Each adjustment motor's mode (free or on a stop).
+    pub motor_modes: Vec<MotorMode>,
 }
 
 struct System<'a> {
@@ -177,9 +181,30 @@ impl OdeSystem for System<'_> {
     fn rhs(&mut self, _t: f64, y: &[f64], dy: &mut [f64]) {
         self.model.derivatives(self.ws, y, self.drive, dy);
     }
-    fn project(&mut self, y: &mut [f64]) -> bool {
-        self.model.apply_stops(y)
+}
+
+impl Events for System<'_> {
+    fn event_count(&self) -> usize {
+        self.model.event_count()
     }
+    fn event_functions(&mut self, _t: f64, y: &[f64], g: &mut [f64]) {
+        self.model.event_functions(y, self.drive, g);
+    }
+}
+
+/// Most stop events in one `advance` (arrivals and departures of all motors together); more is
+/// chattering, and the step is refused.
+pub const MAX_STOP_EVENTS: usize = 10_000;
+
+/// An adjustment motor reaching or leaving a stop during the last `advance`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StopEvent {
+    /// When, s.
+    pub t: f64,
+    /// Which joint (0-based).
+    pub joint: usize,
+    /// What happened.
+    pub transition: Transition,
 }
 
 /// A running plant.
@@ -194,6 +219,7 @@ pub struct Plant {
     drive: Drive,
     inputs: Inputs,
     stats: IntegrationStats,
+    events: Vec<StopEvent>,
 }
 
 impl Plant {
@@ -208,9 +234,11 @@ impl Plant {
             });
         }
         let n = params.n();
-        let state = model.initial_state(&params);
+        let mut state = model.initial_state(&params);
         let mut drive = Drive::idle(n, 0.0);
         drive.k_direct.clone_from(&params.init.k);
+        // A motor that starts on a stop (init.k at k_min or k_max) rests there.
+        model.settle_motors(&mut state, &mut drive, |_, _| {});
         Ok(Self {
             ws: Workspace::new(&model),
             solver: Dopri5::new(model.layout.dim()),
@@ -219,9 +247,20 @@ impl Plant {
             drive,
             inputs: Inputs::start(n),
             stats: IntegrationStats::default(),
+            events: Vec::new(),
             model,
             params,
         })
+    }
+
+    /// Each adjustment motor's mode: free or resting on a stop.
+    pub fn motor_modes(&self) -> &[MotorMode] {
+        &self.drive.motor_modes
+    }
+
+    /// The stop arrivals and departures of the last `advance`, in time order.
+    pub fn stop_events(&self) -> &[StopEvent] {
+        &self.events
     }
 
     /// The parameters it was built from.
@@ -304,7 +343,7 @@ impl Plant {
         let map = &self.model.stiffness_map;
         for i in 0..self.model.n() {
             self.drive.tau_d[i] = self.inputs.tau_d[i];
-            self.drive.tau_r[i] = self.inputs.tau_r[i];
+            self.drive.tau_r[i] = self.model.adjust_motors[i].saturate(self.inputs.tau_r[i]);
             self.drive.brake[i] = self.inputs.brake[i];
             if self.inputs.brake[i] {
                 y[lay.theta_d_dot(i)] = 0.0; // ideal brake: rotor energy is lost at once
@@ -317,6 +356,7 @@ impl Plant {
             }
         }
         let previous_k = std::mem::replace(&mut self.drive.k_direct, k_direct);
+        let previous_modes = self.drive.motor_modes.clone();
         self.drive.tau_base = self.inputs.tau_base;
 
         let (t_start, t_end) = (self.time, self.time + h);
@@ -339,33 +379,88 @@ impl Plant {
         let saved_next_step = self.solver.next_step;
         let saved_magnitude = self.solver.magnitude.clone();
         let mut stats = IntegrationStats::default();
-        for w in 0..count {
-            let (a, b) = (edges[w], edges[w + 1]);
-            let mid = 0.5 * (a + b);
-            let hit =
-                impact.duration > 0.0 && mid >= impact.t0 && mid < impact.t0 + impact.duration;
-            self.drive.tip_force = Vector::new(
-                self.inputs.f_ext[0] + if hit { impact.fx } else { 0.0 },
-                self.inputs.f_ext[1] + if hit { impact.fy } else { 0.0 },
-            );
-            let mut system = System {
-                model: &self.model,
-                ws: &mut self.ws,
-                drive: &self.drive,
-            };
-            match self.solver.integrate(&mut system, &mut y, a, b, &tolerance) {
-                Ok(s) => stats += s,
-                Err(e) => {
-                    self.drive.k_direct = previous_k;
-                    self.solver.next_step = saved_next_step;
-                    self.solver.magnitude = saved_magnitude;
-                    return Err(e.into());
+        let mut events = Vec::new();
+        let result = (|| -> Result<(), StepError> {
+            for w in 0..count {
+                let (mut a, b) = (edges[w], edges[w + 1]);
+                let mid = 0.5 * (a + b);
+                let hit =
+                    impact.duration > 0.0 && mid >= impact.t0 && mid < impact.t0 + impact.duration;
+                self.drive.tip_force = Vector::new(
+                    self.inputs.f_ext[0] + if hit { impact.fx } else { 0.0 },
+                    self.inputs.f_ext[1] + if hit { impact.fy } else { 0.0 },
+                );
+                if self.model.mode == StiffnessMode::Direct {
+                    let mut system = System {
+                        model: &self.model,
+                        ws: &mut self.ws,
+                        drive: &self.drive,
+                    };
+                    stats += self
+                        .solver
+                        .integrate(&mut system, &mut y, a, b, &tolerance)?;
+                    continue;
+                }
+                // Motor mode: substeps end at each stop event, where its transition applies.
+                self.model
+                    .settle_motors(&mut y, &mut self.drive, |joint, transition| {
+                        events.push(StopEvent {
+                            t: a,
+                            joint,
+                            transition,
+                        })
+                    });
+                loop {
+                    let mut system = System {
+                        model: &self.model,
+                        ws: &mut self.ws,
+                        drive: &self.drive,
+                    };
+                    let (work, event) =
+                        self.solver
+                            .integrate_to_event(&mut system, &mut y, a, b, &tolerance)?;
+                    stats += work;
+                    let Some(event) = event else { break };
+                    let (joint, done) =
+                        self.model
+                            .on_motor_event(event.index, &mut y, &mut self.drive);
+                    events.extend(done.into_iter().flatten().map(|transition| StopEvent {
+                        t: event.t,
+                        joint,
+                        transition,
+                    }));
+                    if events.len() > MAX_STOP_EVENTS {
+                        return Err(IntegrationError::TooManyEvents {
+                            t: event.t,
+                            limit: MAX_STOP_EVENTS,
+                        }
+                        .into());
+                    }
+                    a = event.t;
                 }
             }
+            // A motor that lands on a stop exactly at the end arrives there.
+            self.model
+                .settle_motors(&mut y, &mut self.drive, |joint, transition| {
+                    events.push(StopEvent {
+                        t: t_end,
+                        joint,
+                        transition,
+                    })
+                });
+            Ok(())
+        })();
+        if let Err(e) = result {
+            self.drive.k_direct = previous_k;
+            self.drive.motor_modes = previous_modes;
+            self.solver.next_step = saved_next_step;
+            self.solver.magnitude = saved_magnitude;
+            return Err(e);
         }
         self.state = y;
         self.time = t_end;
         self.stats += stats;
+        self.events = events;
         Ok(stats)
     }
 
@@ -437,6 +532,7 @@ impl Plant {
             inputs: self.inputs.clone(),
             next_step: self.solver.next_step,
             magnitude: self.solver.magnitude.clone(),
+            motor_modes: self.drive.motor_modes.clone(),
         }
     }
 
@@ -448,6 +544,7 @@ impl Plant {
             || snapshot.magnitude.len() != plant.model.layout.dim()
             || snapshot.k_direct.len() != n
             || snapshot.brake.len() != n
+            || snapshot.motor_modes.len() != n
         {
             return Err(RestoreError::Shape);
         }
@@ -464,6 +561,34 @@ impl Plant {
         plant
             .set_inputs(snapshot.inputs)
             .map_err(|e| RestoreError::Inputs(e.to_string()))?;
+        if plant.model.mode == StiffnessMode::Motor {
+            let lay = plant.model.layout;
+            for (i, (motor, mode)) in plant
+                .model
+                .adjust_motors
+                .iter()
+                .zip(&snapshot.motor_modes)
+                .enumerate()
+            {
+                let (theta, theta_dot) = (
+                    snapshot.state[lay.theta_r(i)],
+                    snapshot.state[lay.theta_r_dot(i)],
+                );
+                let consistent = match motor.stop_angle(*mode) {
+                    Some(stop) => theta == stop && theta_dot == 0.0,
+                    None => (0.0..=motor.theta_max).contains(&theta),
+                };
+                if !consistent {
+                    return Err(RestoreError::MotorMode {
+                        joint: i + 1,
+                        mode: *mode,
+                        theta,
+                        theta_dot,
+                    });
+                }
+            }
+        }
+        plant.drive.motor_modes = snapshot.motor_modes;
         plant.state = snapshot.state;
         plant.drive.k_direct = snapshot.k_direct;
         plant.drive.brake = snapshot.brake;
@@ -488,4 +613,17 @@ pub enum RestoreError {
     /// Its inputs are invalid (the text says why).
     #[error("snapshot inputs are invalid: {0}")]
     Inputs(String),
+    /// An adjustment motor's mode contradicts its state: on a stop but not there at rest, or
+    /// free outside [0, theta_r_max].
+    #[error("adjustment motor {joint} is {mode:?} at theta_r = {theta} rad, theta_r_dot = {theta_dot} rad/s")]
+    MotorMode {
+        /// The joint, 1-based.
+        joint: usize,
+        /// Its mode.
+        mode: MotorMode,
+        /// Its angle, rad.
+        theta: f64,
+        /// Its speed, rad/s.
+        theta_dot: f64,
+    },
 }

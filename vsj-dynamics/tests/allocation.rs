@@ -5,7 +5,7 @@
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use vsj_dynamics::integrator::{Dopri5, OdeSystem, Tolerance};
+use vsj_dynamics::integrator::{Dopri5, Events, OdeSystem, Tolerance};
 use vsj_dynamics::nalgebra::Vector2;
 use vsj_dynamics::{Drive, Model, Params, StiffnessMode, Workspace};
 
@@ -51,8 +51,14 @@ impl OdeSystem for Held<'_> {
     fn rhs(&mut self, _t: f64, y: &[f64], dy: &mut [f64]) {
         self.model.derivatives(self.ws, y, self.drive, dy);
     }
-    fn project(&mut self, y: &mut [f64]) -> bool {
-        self.model.apply_stops(y)
+}
+
+impl Events for Held<'_> {
+    fn event_count(&self) -> usize {
+        self.model.event_count()
+    }
+    fn event_functions(&mut self, _t: f64, y: &[f64], g: &mut [f64]) {
+        self.model.event_functions(y, self.drive, g);
     }
 }
 
@@ -84,6 +90,16 @@ fn derivatives_and_integration_allocate_nothing() {
             max_step: 0.01,
         };
 
+        // The first call sizes the event buffers.
+        let mut system = Held {
+            model: &model,
+            ws: &mut ws,
+            drive: &drive,
+        };
+        solver
+            .integrate_to_event(&mut system, &mut y.clone(), 0.0, 1e-3, &tolerance)
+            .unwrap();
+
         let before = allocations();
         for _ in 0..1000 {
             model.derivatives(&mut ws, &y, &drive, &mut dy);
@@ -93,10 +109,15 @@ fn derivatives_and_integration_allocate_nothing() {
             ws: &mut ws,
             drive: &drive,
         };
-        let stats = solver
+        let mut stats = solver
             .integrate(&mut system, &mut y, 0.0, 0.2, &tolerance)
             .unwrap();
+        let (work, event) = solver
+            .integrate_to_event(&mut system, &mut y, 0.2, 0.4, &tolerance)
+            .unwrap();
+        stats += work;
         let allocated = allocations() - before;
+        assert_eq!(event, None, "free motors between their stops");
 
         assert!(dy.iter().all(|v| v.is_finite()) && dy.iter().any(|v| *v != 0.0));
         assert!(stats.evaluations > 20, "{stats:?}");

@@ -5,7 +5,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use vsj_dynamics::integrator::{Dopri5, OdeSystem};
 use vsj_dynamics::nalgebra::Vector2;
-use vsj_dynamics::{Drive, Model, Params, Plant, StiffnessMode, Workspace};
+use vsj_dynamics::{Drive, Model, MotorMode, Params, Plant, StiffnessMode, Transition, Workspace};
 
 const H: f64 = 0.01;
 
@@ -301,4 +301,175 @@ fn bad_inputs_are_refused_and_leave_the_plant_unchanged() {
         .unwrap_err()
         .to_string()
         .contains("link[2].m"));
+}
+
+/// The motor alone (no deflection, so tau_R = 0): J thdd + phi thd = tau from rest at theta0 has
+/// theta(t) = theta0 + (tau / phi) (t - (J / phi)(1 - exp(-phi t / J))). The plant must locate the
+/// arrival at the lower stop at that curve's root, between communication points, and put the
+/// motor there at rest.
+#[test]
+fn a_stop_arrival_is_located_in_time_and_inelastic() {
+    let mut params = tight(Params::default());
+    params.impact.fx = 0.0;
+    params.impact.fy = 0.0;
+    params.init.k = vec![3000.0, 800.0];
+    let (jr, phir) = (params.joints[1].jr, params.joints[1].phir);
+    let map = vsj_dynamics::StiffnessMap::new(&params.vsj);
+    let theta0 = map.theta_for_stiffness(800.0);
+    let tau = -1.0;
+    let theta = |t: f64| theta0 + tau / phir * (t - jr / phir * (1.0 - (-phir * t / jr).exp()));
+    let (mut lo, mut hi) = (0.0, 10.0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if theta(mid) > 0.0 {
+            lo = mid
+        } else {
+            hi = mid
+        }
+    }
+    let arrival = 0.5 * (lo + hi);
+    let speed = tau / phir * (1.0 - (-phir * arrival / jr).exp());
+    assert!(arrival > 3.0 && arrival < 4.5, "{arrival}");
+
+    let mut plant = Plant::new(params, 0.0).unwrap();
+    plant.inputs_mut().tau_r = vec![0.0, tau];
+    let mut seen = Vec::new();
+    let mut t = 0.0;
+    while t < arrival + 0.1 {
+        plant.advance(H).unwrap();
+        t += H;
+        seen.extend_from_slice(plant.stop_events());
+        let o = plant.outputs();
+        assert!(o.theta_r[1] >= 0.0 && o.k[1] >= 500.0, "t = {t}: {o:?}");
+        if t < arrival - 1e-6 {
+            assert!((o.theta_r[1] - theta(t)).abs() < 1e-8, "t = {t}");
+        } else {
+            assert_eq!((o.theta_r[1], o.theta_r_dot[1]), (0.0, 0.0), "t = {t}");
+            assert!((o.k[1] - 500.0).abs() < 1e-9, "t = {t}: k = {}", o.k[1]);
+        }
+    }
+    assert_eq!(seen.len(), 1, "{seen:?}");
+    let event = seen[0];
+    assert_eq!(event.joint, 1);
+    assert!(
+        (event.t - arrival).abs() < 1e-9,
+        "arrival at {} s, the analytic curve reaches 0 at {arrival} s",
+        event.t
+    );
+    let Transition::Arrival { mode, theta_dot } = event.transition else {
+        panic!("{event:?}");
+    };
+    assert_eq!(mode, MotorMode::OnLowStop);
+    assert!((theta_dot - speed).abs() < 1e-8, "{theta_dot} vs {speed}");
+    assert_eq!(plant.motor_modes()[1], MotorMode::OnLowStop);
+}
+
+/// Energy across a stop arrival, with no damping: between the communication points around it,
+/// the energy changes by the motors' work (tau constant over the step: tau times the rotor's
+/// travel) less the rotor's kinetic energy at the arrival, 0.5 J_r thd^2, exactly.
+#[test]
+fn a_stop_arrival_loses_exactly_the_rotors_kinetic_energy() {
+    let mut params = tight(Params::default());
+    params.impact.fx = 0.0;
+    params.impact.fy = 0.0;
+    params.init.k = vec![2000.0, 800.0];
+    for j in &mut params.joints {
+        j.phid = 0.0;
+        j.phir = 0.0;
+    }
+    let jr = params.joints[1].jr;
+    let mut plant = Plant::new(params, 0.0).unwrap();
+    let tau_d = [0.01, -0.01];
+    let tau_r = [0.0, -1.0];
+    {
+        let u = plant.inputs_mut();
+        u.tau_d = tau_d.to_vec();
+        u.tau_r = tau_r.to_vec();
+    }
+    let mut arrivals = 0;
+    let mut worst_free: f64 = 0.0;
+    for _ in 0..300 {
+        let before = plant.outputs();
+        plant.advance(H).unwrap();
+        let after = plant.outputs();
+        let work: f64 = (0..2)
+            .map(|i| {
+                tau_d[i] * (after.theta_d[i] - before.theta_d[i])
+                    + tau_r[i] * (after.theta_r[i] - before.theta_r[i])
+            })
+            .sum();
+        let lost: f64 = plant
+            .stop_events()
+            .iter()
+            .map(|e| match e.transition {
+                Transition::Arrival { theta_dot, .. } => 0.5 * jr * theta_dot * theta_dot,
+                Transition::Departure { .. } => 0.0,
+            })
+            .sum();
+        let balance = after.energy - before.energy - work + lost;
+        if lost > 0.0 {
+            arrivals += 1;
+            eprintln!(
+                "arrival: energy {} -> {} J, work {work} J, rotor energy lost {lost} J, balance {balance:e} J",
+                before.energy, after.energy
+            );
+            assert!(lost > 1.0, "the rotor was fast: {lost} J");
+            assert!(
+                balance.abs() < 1e-8,
+                "balance {balance:e} J with {lost} J lost"
+            );
+        } else {
+            worst_free = worst_free.max(balance.abs());
+        }
+    }
+    assert_eq!(arrivals, 1);
+    assert!(
+        worst_free < 1e-8,
+        "energy balance off by {worst_free:e} J without arrivals"
+    );
+}
+
+/// The issue-12 defect as a user met it: motor mode, init.k[2] = 800, tau_r[2] = -1 held, brakes
+/// off, small main-motor torques. No communication point may show the motor past its stop or k
+/// outside [k_min, k_max], and the point after the arrival has it on the stop at rest.
+#[test]
+fn no_output_ever_leaves_the_stops() {
+    let mut params = Params::default();
+    params.init.k = vec![3000.0, 800.0];
+    let top = vsj_dynamics::StiffnessMap::new(&params.vsj).theta_r_max();
+    let mut plant = Plant::new(params, 0.0).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let mut arrived_at = None;
+    for step in 0..600 {
+        let u = plant.inputs_mut();
+        u.tau_d = vec![rng.random_range(-0.02..0.02), rng.random_range(-0.02..0.02)];
+        u.tau_r = vec![rng.random_range(-3.0..3.0), -1.0];
+        plant.advance(H).unwrap();
+        let o = plant.outputs();
+        for i in 0..2 {
+            assert!(
+                (0.0..=top).contains(&o.theta_r[i]) && (500.0..=3000.0).contains(&o.k[i]),
+                "step {step}, joint {}: theta_r = {}, k = {}",
+                i + 1,
+                o.theta_r[i],
+                o.k[i]
+            );
+        }
+        let arrival = plant.stop_events().iter().any(|e| {
+            e.joint == 1
+                && matches!(
+                    e.transition,
+                    Transition::Arrival {
+                        mode: MotorMode::OnLowStop,
+                        ..
+                    }
+                )
+        });
+        if arrival && arrived_at.is_none() {
+            arrived_at = Some(step);
+            assert_eq!((o.theta_r[1], o.theta_r_dot[1]), (0.0, 0.0));
+            assert!((o.k[1] - 500.0).abs() < 1e-9);
+        }
+    }
+    assert!(arrived_at.is_some(), "the motor must reach its stop");
 }
