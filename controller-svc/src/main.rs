@@ -3,8 +3,10 @@
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use controller::bench_cli::{self, AlgorithmArg, BenchRequest, FunctionArg};
+use controller::bench_cli::{self, AlgorithmArg, BenchRequest};
 use controller::service;
+use vsj_protocol::keys::Scope;
+use vsj_protocol::PolicyKind;
 
 #[derive(Parser)]
 #[command(
@@ -21,21 +23,14 @@ struct Cli {
     /// serve only the runs whose id starts with PREFIX (one member of a sweep's controller pool)
     #[arg(long, value_name = "PREFIX", conflicts_with = "run")]
     run_prefix: Option<String>,
-    /// Zenoh endpoint to listen on (repeatable)
-    #[arg(long)]
-    listen: Vec<String>,
-    /// Zenoh endpoint to connect to (repeatable)
-    #[arg(long)]
-    connect: Vec<String>,
-    /// a Zenoh JSON5 config that overrides the endpoint options
-    #[arg(long)]
-    zenoh_config: Option<std::path::PathBuf>,
+    #[command(flatten)]
+    zenoh: vsj_zenoh::ZenohArgs,
     /// policy and optimiser settings (TOML: [soft_grasp], [fixed])
     #[arg(long)]
     config: Option<std::path::PathBuf>,
-    /// soft-grasp or fixed
+    /// the policy of every run without per-run settings: soft-grasp or fixed
     #[arg(long, default_value = "soft-grasp")]
-    policy: service::PolicyKind,
+    policy: PolicyKind,
     /// largest step request accepted, bytes; larger ones are refused with code `length`
     #[arg(long, value_name = "BYTES", default_value_t = service::Limits::default().max_payload)]
     max_payload: usize,
@@ -61,24 +56,43 @@ enum Command {
         #[arg(long, default_value_t = 128)]
         reply_bytes: usize,
     },
-    /// Benchmark CDEOLOC against DE/rand/1/bin on a standard test function.
+    /// Solve times of the soft-grasp policy over the paper's scenario (direct mode), in process:
+    /// prints `{"solves", "p50_us", "p99_us", "mean_us"}` as JSON (`orchestrator bench` reads it).
+    SolveBench {
+        /// closed-loop runs of the 5 s scenario
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
+    },
+    /// Benchmark CDEOLOC against DE/rand/1/bin on a function of the test suite (or print the suite's
+    /// definitions: --suite, --points).
     OptimizeBench {
-        #[arg(long, value_enum)]
-        function: FunctionArg,
-        #[arg(long)]
-        dim: usize,
+        /// Test function (see --suite)
+        #[arg(long, value_parser = bench_cli::parse_function, required_unless_present = "suite")]
+        function: Option<cdeoloc::benchmarks::BenchFunction>,
+        #[arg(long, required_unless_present = "suite")]
+        dim: Option<usize>,
         /// Objective evaluations per run.
-        #[arg(long)]
+        #[arg(long, default_value_t = 20_000)]
         evals: u32,
         /// Number of seeds (runs) per algorithm.
-        #[arg(long)]
+        #[arg(long, default_value_t = 11)]
         seeds: u32,
         /// Run one algorithm only (default: both).
         #[arg(long, value_enum)]
         algorithm: Option<AlgorithmArg>,
+        /// A JSON object of CDEOLOC settings that replace the benchmark's, e.g. '{"first_level": "parent"}'.
+        #[arg(long, value_name = "JSON")]
+        cdeoloc: Option<String>,
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
+        /// Instead of benchmarking, print (JSON) the function's definition and its values at the points of
+        /// FILE (a JSON list of points).
+        #[arg(long, value_name = "FILE", conflicts_with_all = ["algorithm", "cdeoloc"])]
+        points: Option<std::path::PathBuf>,
+        /// Instead of benchmarking, list (JSON) the suite's functions.
+        #[arg(long, conflicts_with_all = ["function", "dim", "points"])]
+        suite: bool,
     },
 }
 
@@ -88,9 +102,9 @@ fn serve(cli: &Cli) -> anyhow::Result<()> {
         vsj_protocol::keys::validate_run(run).map_err(anyhow::Error::msg)?;
     }
     let scope = match (&cli.run, &cli.run_prefix) {
-        (Some(run), _) => service::Scope::Run(run),
-        (None, Some(prefix)) => service::Scope::Prefix(prefix),
-        (None, None) => service::Scope::All,
+        (Some(run), _) => Scope::Run(run),
+        (None, Some(prefix)) => Scope::Prefix(prefix),
+        (None, None) => Scope::All,
     };
     let settings = match &cli.config {
         Some(path) => service::Settings::load(path)?,
@@ -111,9 +125,7 @@ fn serve(cli: &Cli) -> anyhow::Result<()> {
     let flag = stop.clone();
     ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed))
         .context("installing the signal handler")?;
-    let config = service::zenoh_config(&cli.listen, &cli.connect, cli.zenoh_config.as_deref())?;
-    let session = zenoh::Wait::wait(zenoh::open(config))
-        .map_err(|e| anyhow::anyhow!("opening the Zenoh session: {e}"))?;
+    let session = vsj_zenoh::open(cli.zenoh.config()?)?;
     let status = service::serve_scope(&session, svc, workers, scope, stop)?;
     eprintln!(
         "controller-svc: stopping ({} requests served, {} refused, {} runs active)",
@@ -131,11 +143,24 @@ fn main() -> anyhow::Result<()> {
         let flag = stop.clone();
         ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed))
             .context("installing the signal handler")?;
-        let config = service::zenoh_config(&cli.listen, &cli.connect, cli.zenoh_config.as_deref())?;
-        let session = zenoh::Wait::wait(zenoh::open(config))
-            .map_err(|e| anyhow::anyhow!("opening the Zenoh session: {e}"))?;
+        let session = vsj_zenoh::open(cli.zenoh.config()?)?;
         service::echo(&session, reply_bytes, stop)?;
         std::process::exit(0);
+    }
+    if let Some(Command::SolveBench { runs }) = cli.command {
+        let solves = controller::simulation::solve_times(runs)?;
+        let quantile = |p| vsj_metrics::stats::quantile(&solves, p).unwrap_or(f64::NAN);
+        let mean = solves.iter().sum::<f64>() / solves.len().max(1) as f64;
+        println!(
+            "{}",
+            serde_json::json!({
+                "solves": solves.len(),
+                "p50_us": quantile(0.5),
+                "p99_us": quantile(0.99),
+                "mean_us": mean,
+            })
+        );
+        return Ok(());
     }
     let Some(Command::OptimizeBench {
         function,
@@ -143,17 +168,34 @@ fn main() -> anyhow::Result<()> {
         evals,
         seeds,
         algorithm,
+        cdeoloc,
         json,
+        points,
+        suite,
     }) = cli.command
     else {
         return serve(&cli);
     };
+    if suite {
+        println!("{}", serde_json::to_string_pretty(&bench_cli::suite())?);
+        return Ok(());
+    }
+    let (Some(function), Some(dim)) = (function, dim) else {
+        anyhow::bail!("optimize-bench needs --function and --dim");
+    };
+    if let Some(path) = points {
+        let points = bench_cli::read_points(&path, dim)?;
+        let definition = bench_cli::define(function, dim, points)?;
+        println!("{}", serde_json::to_string(&definition)?);
+        return Ok(());
+    }
     let request = BenchRequest {
         function,
         dim,
         evals,
         seeds,
         algorithm,
+        cdeoloc_overrides: cdeoloc,
     };
     let output = bench_cli::run(&request).context("optimize-bench")?;
     if json {

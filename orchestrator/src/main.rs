@@ -1,14 +1,19 @@
-//! `orchestrator`: run, compare, sweep, info, monitor, bench. Argument parsing only; see the library.
+//! `orchestrator`: run, compare, sweep, info, monitor, dashboard, bench. Argument parsing only; see the library.
 
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use orchestrator::app::{self, ControllerMode, Network};
+use orchestrator::{outln, stdout};
+use orchestrator::dashboard::Beside;
 use std::path::PathBuf;
+use std::process::ExitCode;
+use vsj_protocol::PolicyKind;
+use vsj_zenoh::ZenohArgs;
 
 #[derive(Parser)]
 #[command(
     version,
-    about = "Co-simulation master: an FMI 2.0 CS FMU and a Zenoh controller in lockstep"
+    about = "Co-simulation master: an FMI 2.0 or 3.0 CS FMU and a Zenoh controller in lockstep"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -27,15 +32,8 @@ struct Net {
     /// run id: the {run} of vsj/{run}/...
     #[arg(long, default_value = "default")]
     run: String,
-    /// Zenoh endpoint to listen on (repeatable)
-    #[arg(long)]
-    listen: Vec<String>,
-    /// Zenoh endpoint to connect to (repeatable)
-    #[arg(long)]
-    connect: Vec<String>,
-    /// a Zenoh JSON5 config that overrides the endpoint options
-    #[arg(long)]
-    zenoh_config: Option<PathBuf>,
+    #[command(flatten)]
+    zenoh: ZenohArgs,
 }
 
 #[derive(Args)]
@@ -56,6 +54,8 @@ struct RunArgs {
     on_failure: Option<orchestrator::scenario::OnFailure>,
     #[command(flatten)]
     net: Net,
+    #[command(flatten)]
+    dashboard: orchestrator::dashboard::Flags,
 }
 
 #[derive(Subcommand)]
@@ -66,12 +66,16 @@ enum Command {
         args: RunArgs,
         /// override the scenario's controller.policy (fixed or soft-grasp)
         #[arg(long)]
-        policy: Option<String>,
+        policy: Option<PolicyKind>,
     },
-    /// Run fixed stiffness against soft-grasp and write them side by side
+    /// Run several policies on one scenario (default: fixed stiffness against soft-grasp) and write
+    /// them side by side
     Compare {
         #[command(flatten)]
         args: RunArgs,
+        /// the policies, comma-separated, in the order they run
+        #[arg(long, value_delimiter = ',', default_value = "fixed,soft-grasp")]
+        policies: Vec<PolicyKind>,
     },
     /// Measure the performance figures and write docs/performance.md
     Bench {
@@ -110,20 +114,15 @@ enum Command {
         /// cores; with --connect: the pool members found through the router)
         #[arg(long)]
         workers: Option<usize>,
-        /// Zenoh endpoint to listen on (repeatable)
-        #[arg(long)]
-        listen: Vec<String>,
-        /// a Zenoh router (repeatable): use the controller pool reachable there, spawn none
-        #[arg(long)]
-        connect: Vec<String>,
-        /// a Zenoh JSON5 config that overrides the endpoint options (implies an external pool)
-        #[arg(long)]
-        zenoh_config: Option<PathBuf>,
+        /// with --connect (a Zenoh router) or --zenoh-config: use the controller pool reachable
+        /// there and spawn none
+        #[command(flatten)]
+        zenoh: ZenohArgs,
         /// output directory (default results/<scenario>/sweep)
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// List an FMU's variables
+    /// Show an FMU's model description: FMI version, interfaces, capabilities, variables
     Info { fmu: PathBuf },
     /// Print a line per stiffness sample of a run
     Monitor {
@@ -132,6 +131,14 @@ enum Command {
         /// stop after this many samples
         #[arg(long)]
         count: Option<u64>,
+    },
+    /// Serve the live dashboard in the browser (runs vsj-dashboard with these arguments; see
+    /// `orchestrator dashboard --help`)
+    #[command(disable_help_flag = true)]
+    Dashboard {
+        /// vsj-dashboard's arguments: --http ADDR, --listen/--connect EP, --zenoh-config FILE, ...
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<std::ffi::OsString>,
     },
 }
 
@@ -146,44 +153,64 @@ fn mode(m: Mode) -> ControllerMode {
 fn network(n: Net) -> Network {
     Network {
         run: n.run,
-        listen: n.listen,
-        connect: n.connect,
-        zenoh_config: n.zenoh_config,
+        zenoh: n.zenoh,
+        dashboard: None,
     }
 }
 
-fn main() -> Result<()> {
+/// Ends quietly and successfully when stdout is closed (`orchestrator info X.fmu | head`); any
+/// other error prints as a returned `Result` would.
+fn main() -> ExitCode {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
+    stdout::quiet_on_closed_stdout();
+    match std::panic::catch_unwind(run) {
+        Ok(Ok(())) => ExitCode::SUCCESS,
+        Ok(Err(e)) if stdout::is_closed(&e) => ExitCode::SUCCESS,
+        Ok(Err(e)) => {
+            eprintln!("Error: {e:?}");
+            ExitCode::FAILURE
+        }
+        Err(panic) if stdout::is_closed_panic(&*panic) => ExitCode::SUCCESS,
+        Err(panic) => std::panic::resume_unwind(panic),
+    }
+}
+
+fn run() -> Result<()> {
     match Cli::parse().command {
         Command::Run { args, policy } => {
+            let beside = Beside::start(&args.dashboard, !matches!(args.controller, Mode::None))?;
             let out = app::run(
                 &args.scenario,
                 mode(args.controller),
-                policy.as_deref(),
+                policy,
                 args.on_failure,
-                &network(args.net),
+                &beside.feed(network(args.net)),
                 args.out.as_deref(),
                 !args.no_plots,
-            )?;
-            eprintln!("results in {}", out.display());
+            );
+            beside.hold(out.as_ref().err());
+            eprintln!("results in {}", out?.display());
         }
-        Command::Compare { args } => {
+        Command::Compare { args, policies } => {
+            let beside = Beside::start(&args.dashboard, !matches!(args.controller, Mode::None))?;
             let out = app::compare(
                 &args.scenario,
+                &policies,
                 mode(args.controller),
                 args.on_failure,
-                &network(args.net),
+                &beside.feed(network(args.net)),
                 args.out.as_deref(),
                 !args.no_plots,
-            )?;
-            eprintln!("results in {}", out.display());
+            );
+            beside.hold(out.as_ref().err());
+            eprintln!("results in {}", out?.display());
         }
         Command::Bench {
             scenario,
             out,
             rounds,
         } => {
-            print!("{}", orchestrator::bench::run(&scenario, &out, rounds)?);
+            stdout::write(&orchestrator::bench::run(&scenario, &out, rounds)?)?;
         }
         Command::Sweep {
             scenario,
@@ -193,9 +220,7 @@ fn main() -> Result<()> {
             seed,
             policy,
             workers,
-            listen,
-            connect,
-            zenoh_config,
+            zenoh,
             out,
         } => {
             use orchestrator::sweep::{self, Axis, AxisKind};
@@ -219,18 +244,17 @@ fn main() -> Result<()> {
                 workers,
                 net: Network {
                     run: String::new(),
-                    listen,
-                    connect,
-                    zenoh_config,
+                    zenoh,
+                    dashboard: None,
                 },
                 out: out.clone(),
                 show_progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
             };
             let outcome = sweep::run(&scenario, &options)?;
-            println!(
+            outln!(
                 "{}",
                 serde_json::to_string_pretty(&outcome.summary["aggregate"])?
-            );
+            )?;
             eprintln!(
                 "{} runs on {} workers in {:.2} s; results in {}",
                 outcome.runs.len(),
@@ -239,12 +263,11 @@ fn main() -> Result<()> {
                 out.display()
             );
         }
-        Command::Info { fmu } => {
-            for (name, vr, kind, causality, description) in orchestrator::fmu::describe(&fmu)? {
-                println!("{vr:>4}  {causality:<10} {kind:<8} {name:<20} {description}");
-            }
-        }
+        Command::Info { fmu } => stdout::write(&orchestrator::info::render(
+            &orchestrator::fmu::describe(&fmu)?,
+        ))?,
         Command::Monitor { net, count } => orchestrator::monitor::run(&network(net), count)?,
+        Command::Dashboard { args } => orchestrator::dashboard::exec(&args)?,
     }
     Ok(())
 }

@@ -56,8 +56,7 @@ fn stderr(o: &Output) -> String {
 }
 
 fn client(port: u16) -> zenoh::Session {
-    let config =
-        controller::service::zenoh_config(&[], &[format!("tcp/127.0.0.1:{port}")], None).unwrap();
+    let config = vsj_zenoh::config(&[], &[format!("tcp/127.0.0.1:{port}")], None).unwrap();
     zenoh::open(config).wait().unwrap()
 }
 
@@ -327,7 +326,13 @@ fn info_lists_the_variables() {
         .unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout);
-    assert_eq!(text.lines().count(), 83);
+    // a header, then the table: its title line and one line per variable
+    let table: Vec<&str> = text
+        .lines()
+        .skip_while(|l| !l.trim_start().starts_with("vr "))
+        .skip(1)
+        .collect();
+    assert_eq!(table.len(), 83, "{text}");
     assert!(text.contains("base.omega") && text.contains("output"));
 }
 
