@@ -279,6 +279,13 @@ fn invalid(key: &[&str], message: impl Into<String>) -> Invalid {
     }
 }
 
+/// Whether `name` is the plant's adjustment-motor peak torque `joint[i].tau_r_max`.
+fn is_motor_limit_parameter(name: &str) -> bool {
+    name.strip_prefix("joint[")
+        .and_then(|rest| rest.strip_suffix("].tau_r_max"))
+        .is_some_and(|i| !i.is_empty() && i.bytes().all(|b| b.is_ascii_digit()))
+}
+
 /// `line L, column C (`source`)` of byte offset `at` in `text`.
 fn location(text: &str, at: usize) -> (usize, usize, &str) {
     let before = &text[..at.min(text.len())];
@@ -408,6 +415,7 @@ impl Scenario {
                 }
             }
         }
+        self.validate_motor_limits()?;
         let c = &self.connections;
         if c.joints == 0 {
             return Err(invalid(
@@ -431,6 +439,56 @@ impl Scenario {
                         "connections.command has no field {field:?}: use tau_d, brake, tau_r or k_cmd"
                     ),
                 ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The adjustment motors' limits are physical (issue 12): the plant's peak torque
+    /// `joint[i].tau_r_max` and the controller's `motor_limits.tau_max` / `motor_limits.v_max` of
+    /// any policy's settings must be finite and > 0 wherever the scenario gives them.
+    fn validate_motor_limits(&self) -> Result<(), Invalid> {
+        for (name, value) in &self.parameters {
+            if !is_motor_limit_parameter(name) {
+                continue;
+            }
+            let v = match value {
+                ParameterValue::Real(v) => *v,
+                ParameterValue::Integer(v) => *v as f64,
+                ParameterValue::Boolean(b) => {
+                    return Err(invalid(
+                        &["parameters", name],
+                        format!("parameter {name:?} = {b} must be a number of N m"),
+                    ))
+                }
+            };
+            if v.is_nan() || v <= 0.0 {
+                return Err(invalid(
+                    &["parameters", name],
+                    format!("parameter {name:?} = {v} must be > 0 (the motor's peak torque, N m)"),
+                ));
+            }
+        }
+        for (policy, settings) in &self.controller.settings {
+            let Some(limits) = settings.get("motor_limits").and_then(|l| l.as_table()) else {
+                continue;
+            };
+            for (key, value) in limits {
+                if key != "tau_max" && key != "v_max" {
+                    continue;
+                }
+                let number = value
+                    .as_float()
+                    .or_else(|| value.as_integer().map(|v| v as f64));
+                if !number.is_some_and(|v| v.is_finite() && v > 0.0) {
+                    return Err(invalid(
+                        &["controller", "settings", policy, "motor_limits", key],
+                        format!(
+                            "controller.settings.{policy}.motor_limits.{key} = {value} must be a \
+                             finite number > 0"
+                        ),
+                    ));
+                }
             }
         }
         Ok(())
@@ -583,6 +641,53 @@ policy = "soft-grasp"
             .unwrap_err()
             .to_string();
         assert!(err.contains("line 17 (`timeout_ms = 0`)"), "{err}");
+    }
+
+    #[test]
+    fn motor_limits_that_are_not_positive_and_finite_are_refused_with_their_line() {
+        for (line, needle) in [
+            (
+                "\"joint[2].tau_r_max\" = 0.0",
+                "line 14 (`\"joint[2].tau_r_max\" = 0.0`): parameter \"joint[2].tau_r_max\" = 0 must be > 0",
+            ),
+            (
+                "\"joint[1].tau_r_max\" = -20",
+                "line 14 (`\"joint[1].tau_r_max\" = -20`): parameter \"joint[1].tau_r_max\" = -20",
+            ),
+            (
+                "\"joint[1].tau_r_max\" = nan",
+                "line 14 (`\"joint[1].tau_r_max\" = nan`): parameter \"joint[1].tau_r_max\" = NaN",
+            ),
+        ] {
+            let bad = GOOD.replace("\"stiffness_mode\" = 1", &format!("\"stiffness_mode\" = 1\n{line}"));
+            let err = Scenario::parse(&bad, Path::new("x.toml"))
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains(needle), "{line}: {err}");
+        }
+        let good = GOOD.replace(
+            "\"stiffness_mode\" = 1",
+            "\"stiffness_mode\" = 1\n\"joint[1].tau_r_max\" = 20.0\n\"joint[2].tau_r_max\" = 20",
+        );
+        Scenario::parse(&good, Path::new("x.toml")).unwrap();
+        for (line, needle) in [
+            ("tau_max = 0.0", "line 19 (`tau_max = 0.0`): controller.settings.soft_grasp.motor_limits.tau_max = 0.0 must be"),
+            ("v_max = -40.0", "line 19 (`v_max = -40.0`): controller.settings.soft_grasp.motor_limits.v_max = -40.0"),
+            ("v_max = inf", "line 19 (`v_max = inf`): controller.settings.soft_grasp.motor_limits.v_max = inf"),
+            ("tau_max = \"big\"", "line 19 (`tau_max = \"big\"`)"),
+        ] {
+            let bad = format!("{GOOD}\n[controller.settings.soft_grasp.motor_limits]\n{line}\n");
+            let err = Scenario::parse(&bad, Path::new("x.toml"))
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains(needle), "{line}: {err}");
+        }
+        let good = format!(
+            "{GOOD}\n[controller.settings.soft_grasp.motor_limits]\ntau_max = 20.0\nv_max = 40\n"
+        );
+        Scenario::parse(&good, Path::new("x.toml")).unwrap();
+        assert!(!is_motor_limit_parameter("joint[].tau_r_max"));
+        assert!(!is_motor_limit_parameter("joint[1].tau_r_max2"));
     }
 
     #[test]
