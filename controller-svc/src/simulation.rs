@@ -103,7 +103,7 @@ pub fn plant_state(outputs: &Outputs) -> PlantState {
         k: outputs.k.clone(),
         deflection: outputs.deflection.clone(),
         tau_spring: outputs.tau_spring.clone(),
-        tau_R: outputs.tau_resist.clone(),
+        tau_R: outputs.tau_R.clone(),
         ee_x: outputs.ee_x,
         ee_y: outputs.ee_y,
         ee_vx: outputs.ee_vx,

@@ -226,7 +226,7 @@ impl Output {
             Output::K(i) => o.k[i],
             Output::Deflection(i) => o.deflection[i],
             Output::TauSpring(i) => o.tau_spring[i],
-            Output::TauR(i) => o.tau_resist[i],
+            Output::TauR(i) => o.tau_R[i],
             Output::EeX => o.ee_x,
             Output::EeY => o.ee_y,
             Output::EeVx => o.ee_vx,
@@ -273,7 +273,7 @@ mod tests {
             k: vec![0.0; 2],
             deflection: vec![0.0; 2],
             tau_spring: vec![0.0; 2],
-            tau_resist: vec![0.0; 2],
+            tau_R: vec![0.0; 2],
             ..Outputs::default()
         };
         for v in VARIABLES {

@@ -49,7 +49,7 @@ fn main() {
         ("theta_d_dot1", Box::new(|o| o.theta_d_dot[0])),
         ("theta_r1", Box::new(|o| o.theta_r[0])),
         ("k1", Box::new(|o| o.k[0])),
-        ("tau_R1", Box::new(|o| o.tau_resist[0])),
+        ("tau_R1", Box::new(|o| o.tau_R[0])),
         ("deflection2", Box::new(|o| o.deflection[1])),
         ("deflection1", Box::new(|o| o.deflection[0])),
         ("energy", Box::new(|o| o.energy)),

@@ -71,6 +71,7 @@ impl Inputs {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 ///
 /// Per-joint vectors have one entry per joint, joint 1 first; everything is in the inertial frame.
+#[allow(non_snake_case)] // tau_R: the paper's, the FMU's and the wire's name
 pub struct Outputs {
     /// Base COM x, m.
     pub base_x: f64,
@@ -102,8 +103,9 @@ pub struct Outputs {
     pub deflection: Vec<f64>,
     /// Spring torque on the link, `-k s`, N m.
     pub tau_spring: Vec<f64>,
-    /// Resistance torque on the adjustment motor, `0.5 s^2 dk/dtheta_r`, N m (FMU `tau_R`).
-    pub tau_resist: Vec<f64>,
+    /// Resistance torque on the adjustment motor, `0.5 s^2 dk/dtheta_r`, N m (FMU and wire
+    /// `tau_R`, the name it has in the paper).
+    pub tau_R: Vec<f64>,
     /// Tip x, m.
     pub ee_x: f64,
     /// Tip y, m.
@@ -511,7 +513,7 @@ impl Plant {
         per_joint(&|i| -k[i] * model.deflection(y, i), &mut out.tau_spring);
         per_joint(
             &|i| 0.5 * model.deflection(y, i).powi(2) * dk[i],
-            &mut out.tau_resist,
+            &mut out.tau_R,
         );
         ws.k = k;
         ws.dk = dk;

@@ -280,7 +280,7 @@ fn brake_and_direct_mode_conventions() {
     );
     assert_eq!(o.k, vec![500.0, 3000.0], "k = clamp(k_cmd)");
     assert_eq!(o.theta_r, theta_r);
-    assert_eq!(o.tau_resist, vec![0.0, 0.0]);
+    assert_eq!(o.tau_R, vec![0.0, 0.0]);
 }
 
 #[test]
