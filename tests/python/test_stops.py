@@ -17,7 +17,7 @@ NAMES = ["theta_r[1]", "theta_r[2]", "theta_r_dot[1]", "theta_r_dot[2]", "k[1]",
 WORST = {}
 
 
-def run_both(start_values, schedule, stop_time):
+def run_both(fmu, start_values, schedule, stop_time):
     """The FMU under fmpy and the reference model, with the inputs of `schedule(t)` held per step."""
     times = np.arange(0.0, stop_time + H / 2, H)
     columns = sorted({name for t in times for name in schedule(t)})
@@ -26,7 +26,7 @@ def run_both(start_values, schedule, stop_time):
     for n, t in enumerate(times):
         for name, value in schedule(t).items():
             signal[name][n] = value
-    result = fmpy.simulate_fmu(FMU, fmi_type="CoSimulation", start_time=0.0, stop_time=stop_time,
+    result = fmpy.simulate_fmu(fmu, fmi_type="CoSimulation", start_time=0.0, stop_time=stop_time,
                                output_interval=H, start_values=start_values, input=signal, output=NAMES)
 
     def held(t):
@@ -61,19 +61,18 @@ def test_low_stop_arrival_inside_a_step_sit_and_leave_both_ways(fmu_path):
     leaves when its torque turns inward; after the impact a small inward torque against the oscillating
     tau_R makes it leave and come back within steps. Joint 1 sits on its upper stop, is pulled off by
     tau_R after the impact (a departure inside a step) and pushed back up by its torque."""
-    global FMU
-    FMU = fmu_path
 
     def schedule(t):
-        return {"tau_r[1]": 0.004, "tau_r[2]": -3.0 if t < 1.6 - 1e-9 else (0.002 if t < 2.6 - 1e-9 else 1.0),
+        return {"tau_r[1]": 0.0005, "tau_r[2]": -3.0 if t < 1.6 - 1e-9 else (0.002 if t < 2.6 - 1e-9 else 1.0),
                 "tau_d[1]": 0.0, "tau_d[2]": 0.0}
 
-    result, rows, events, params = run_both({"init.k[2]": 800.0}, schedule, 3.0)
+    result, rows, events, params = run_both(fmu_path, {"init.k[2]": 800.0}, schedule, 3.0)
     arrivals = [e for e in events if e[2] == "arrival"]
     departures = [e for e in events if e[2] == "departure"]
     assert any(e[1] == 2 and abs(e[0] / H - round(e[0] / H)) > 1e-3 for e in arrivals), events
     assert any(e[1] == 1 for e in departures) and any(e[1] == 2 for e in departures), events
     assert any(e[1] == 1 for e in arrivals), "joint 1 comes back to its upper stop"
+    print(f"low and high stops: {len(arrivals)} arrivals and {len(departures)} departures located inside steps")
     check("low and high stops", result, rows, params)
 
 
@@ -84,8 +83,6 @@ def test_arrival_on_the_edge_of_a_communication_step(fmu_path):
     after t = 0.8 s: the last substep of one step, the first of the next. (Exactly on a communication point,
     the output there is the state just before or just after the arrival depending on the last ulp of each
     integration, so two correct models may differ there by the whole speed: the test keeps 0.1 us away.)"""
-    global FMU
-    FMU = fmu_path
     p = ref.Params()
     J, phi = p.Jr[0], p.phir[0]
 
@@ -102,7 +99,7 @@ def test_arrival_on_the_edge_of_a_communication_step(fmu_path):
     def schedule(t):
         return {"tau_r[1]": 2.0, "tau_r[2]": -2.0}
 
-    result, rows, events, params = run_both(start, schedule, 1.0)
+    result, rows, events, params = run_both(fmu_path, start, schedule, 1.0)
     for joint, arrival in ((2, 0.5 - 1e-7), (1, 0.8 + 1e-7)):
         times = [e[0] for e in events if e[1] == joint and e[2] == "arrival"]
         assert len(times) == 1 and abs(times[0] - arrival) < 1e-9, (joint, times)
@@ -113,3 +110,13 @@ def test_arrival_on_the_edge_of_a_communication_step(fmu_path):
         assert np.all(np.abs(result[name][after] - stop) < 1e-9), (name, result[name][after][:3])
         assert np.all(result[name.replace("theta_r", "theta_r_dot")][after] == 0.0)
     check("arrival on the edge", result, rows, params)
+
+
+def test_zz_worst_error_across_the_stop_scenarios():
+    """Prints the worst error against the independent model over the stop scenarios that ran
+    (the issue's closing note quotes it); each scenario already asserted its own bound."""
+    if not WORST:
+        return
+    label = max(WORST, key=WORST.get)
+    print(f"worst error across {len(WORST)} stop scenarios: {WORST[label]:.3e} of the signal's magnitude ({label})")
+    assert WORST[label] < 1e-6
