@@ -34,6 +34,7 @@
   <LogCategories>
     <Category name="logEvents" description="Steps, state changes and other events"/>
     <Category name="logStatusError" description="Errors: refused calls and values"/>
+    <Category name="logStatusWarning" description="Warnings: inputs saturated at a physical limit"/>
   </LogCategories>
   <DefaultExperiment startTime="0" stopTime="5" stepSize="0.01"/>
   <ModelVariables>
@@ -369,11 +370,19 @@
     <ScalarVariable name="contact" valueReference="82" description="True while the scheduled impact force acts (t0 &lt;= t &lt; t0 + duration)" causality="output" variability="discrete">
       <Boolean/>
     </ScalarVariable>
-    <!-- index 84 (value references 83 and 84 are joint[i].tau_r_max on the dyn branch) -->
+    <!-- index 84 -->
+    <ScalarVariable name="joint[1].tau_r_max" valueReference="83" description="Adjustment-motor peak torque of joint 1: tau_r[1] is saturated at +- this. The default, the largest finite double, never binds (the reference motor's peak is 20 N.m)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="N.m" start="1.7976931348623157e308"/>
+    </ScalarVariable>
+    <!-- index 85 -->
+    <ScalarVariable name="joint[2].tau_r_max" valueReference="84" description="Adjustment-motor peak torque of joint 2: tau_r[2] is saturated at +- this. The default, the largest finite double, never binds (the reference motor's peak is 20 N.m)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="N.m" start="1.7976931348623157e308"/>
+    </ScalarVariable>
+    <!-- index 86 -->
     <ScalarVariable name="ee.Fx" valueReference="85" description="Tip force sensor, inertial x: the external force on the tip (the scheduled impact while it acts, plus F_ext[1])" causality="output" variability="continuous">
       <Real unit="N"/>
     </ScalarVariable>
-    <!-- index 85 -->
+    <!-- index 87 -->
     <ScalarVariable name="ee.Fy" valueReference="86" description="Tip force sensor, inertial y: the external force on the tip (the scheduled impact while it acts, plus F_ext[2])" causality="output" variability="continuous">
       <Real unit="N"/>
     </ScalarVariable>
@@ -415,8 +424,8 @@
       <Unknown index="81" dependencies=""/>
       <Unknown index="82" dependencies=""/>
       <Unknown index="83" dependencies=""/>
-      <Unknown index="84" dependencies="46" dependenciesKind="constant"/>
-      <Unknown index="85" dependencies="47" dependenciesKind="constant"/>
+      <Unknown index="86" dependencies="46" dependenciesKind="constant"/>
+      <Unknown index="87" dependencies="47" dependenciesKind="constant"/>
     </Outputs>
     <InitialUnknowns>
       <Unknown index="49" dependencies=""/>
@@ -454,8 +463,8 @@
       <Unknown index="81" dependencies=""/>
       <Unknown index="82" dependencies=""/>
       <Unknown index="83" dependencies="27 28" dependenciesKind="dependent dependent"/>
-      <Unknown index="84" dependencies="27 28 29 46" dependenciesKind="dependent dependent dependent dependent"/>
-      <Unknown index="85" dependencies="27 28 30 47" dependenciesKind="dependent dependent dependent dependent"/>
+      <Unknown index="86" dependencies="27 28 29 46" dependenciesKind="dependent dependent dependent dependent"/>
+      <Unknown index="87" dependencies="27 28 30 47" dependenciesKind="dependent dependent dependent dependent"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -2,7 +2,8 @@
 //! that tests, examples and benchmarks share (the orchestrator does the same over FMI and Zenoh).
 
 use thiserror::Error;
-use vsj_dynamics::{Outputs, Params, Plant, StepError};
+use vsj_dynamics::integrator::{OdeSystem, Rk4};
+use vsj_dynamics::{AdjustMotor, MotorMode, Outputs, Params, Plant, StepError};
 use vsj_protocol::PlantState;
 
 use crate::metrics::Trajectory;
@@ -102,7 +103,7 @@ pub fn plant_state(outputs: &Outputs) -> PlantState {
         k: outputs.k.clone(),
         deflection: outputs.deflection.clone(),
         tau_spring: outputs.tau_spring.clone(),
-        tau_R: outputs.tau_resist.clone(),
+        tau_R: outputs.tau_R.clone(),
         ee_x: outputs.ee_x,
         ee_y: outputs.ee_y,
         ee_vx: outputs.ee_vx,
@@ -145,9 +146,11 @@ pub fn trajectory(samples: &[Sample]) -> Trajectory {
     trajectory
 }
 
-/// One adjustment motor `J_r thdd + phi_r thd = tau - tau_R(theta_r, s(t))` (SPEC.md §1) under ABSMC, with
-/// inelastic stops at `[0, theta_r_max]`, integrated by RK4 at `control_dt / substeps` with the controller's
-/// torque held over each control step. The deflection `s(t)` (rad) is a given signal: it makes `tau_R` a
+/// One adjustment motor `J_r thdd + phi_r thd = tau - tau_R(theta_r, s(t))` (SPEC.md §1) under ABSMC: the
+/// physics crate's [`AdjustMotor`] (its equation of motion in its mode, free or on a stop, and its inelastic
+/// stops at `[0, theta_r_max]`), integrated by [`Rk4`] at `control_dt / substeps` with the controller's torque
+/// held over each control step and the stop rule ([`AdjustMotor::settle`]) applied after each RK4 step (the
+/// plant locates the stops in time; the rig finds them to within one RK4 step). The deflection `s(t)` (rad) is a given signal: it makes `tau_R` a
 /// disturbance the controller does not know.
 pub struct AdjustMotorRig<'a> {
     /// The true motor: its `jr` and `phir` are used.
@@ -175,6 +178,37 @@ pub struct MotorRecord {
     pub torque: Vec<f64>,
 }
 
+/// The rig's motor state `[theta_r, theta_r_dot]` (rad, rad/s) as the integrator sees it.
+struct RigMotor<'a> {
+    motor: AdjustMotor,
+    mode: MotorMode,
+    map: &'a vsj_dynamics::StiffnessMap,
+    deflection: &'a dyn Fn(f64) -> f64,
+    /// N m, held over the control step
+    torque: f64,
+}
+
+impl OdeSystem for RigMotor<'_> {
+    fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) {
+        let tau_resist = self.map.resistance_torque(x[0], (self.deflection)(t));
+        (dx[0], dx[1]) = self
+            .motor
+            .derivative(self.mode, x[1], self.torque, tau_resist);
+    }
+}
+
+impl RigMotor<'_> {
+    /// The stop rule at time `t` (s).
+    fn settle(&mut self, t: f64, x: &mut [f64; 2]) {
+        let s = (self.deflection)(t);
+        let (map, torque) = (self.map, self.torque);
+        let [theta, theta_dot] = x;
+        self.motor.settle(&mut self.mode, theta, theta_dot, |at| {
+            torque - map.resistance_torque(at, s)
+        });
+    }
+}
+
 impl AdjustMotorRig<'_> {
     /// Runs `absmc` for `duration` s from rest at `theta0`, tracking `target(t)` under deflection `s(t)`.
     pub fn run(
@@ -185,21 +219,17 @@ impl AdjustMotorRig<'_> {
         target: &dyn Fn(f64) -> f64,
         deflection: &dyn Fn(f64) -> f64,
     ) -> Result<MotorRecord, crate::absmc::AbsmcError> {
-        let (jr, phir) = (self.joint.jr, self.joint.phir);
-        let top = self.map.theta_r_max();
         let h = self.control_dt / self.substeps as f64;
-        let accel = |t: f64, x: [f64; 2], tau: f64| -> [f64; 2] {
-            let net = tau - self.map.resistance_torque(x[0], deflection(t)) - phir * x[1];
-            // On a stop while pushing outward: held (inelastic stop).
-            if (x[0] <= 0.0 && net <= 0.0 && x[1] <= 0.0)
-                || (x[0] >= top && net >= 0.0 && x[1] >= 0.0)
-            {
-                [0.0, 0.0]
-            } else {
-                [x[1], net / jr]
-            }
+        let mut system = RigMotor {
+            motor: AdjustMotor::new(self.joint, self.map),
+            mode: MotorMode::Free,
+            map: self.map,
+            deflection,
+            torque: 0.0,
         };
+        let mut rk4 = Rk4::new(2);
         let mut x = [theta0, 0.0];
+        system.settle(0.0, &mut x);
         let mut record = MotorRecord::default();
         let steps = (duration / self.control_dt).round() as usize;
         for j in 0..steps {
@@ -211,28 +241,11 @@ impl AdjustMotorRig<'_> {
             record.target.push(goal);
             record.error.push(absmc.last_terms().error);
             record.torque.push(tau);
+            system.torque = tau;
+            system.settle(t, &mut x);
             for m in 0..self.substeps {
-                let ts = t + m as f64 * h;
-                let k1 = accel(ts, x, tau);
-                let k2 = accel(
-                    ts + 0.5 * h,
-                    [x[0] + 0.5 * h * k1[0], x[1] + 0.5 * h * k1[1]],
-                    tau,
-                );
-                let k3 = accel(
-                    ts + 0.5 * h,
-                    [x[0] + 0.5 * h * k2[0], x[1] + 0.5 * h * k2[1]],
-                    tau,
-                );
-                let k4 = accel(ts + h, [x[0] + h * k3[0], x[1] + h * k3[1]], tau);
-                for i in 0..2 {
-                    x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-                }
-                if x[0] < 0.0 {
-                    x = [0.0, x[1].max(0.0)];
-                } else if x[0] > top {
-                    x = [top, x[1].min(0.0)];
-                }
+                rk4.step(&mut system, t + m as f64 * h, &mut x, h);
+                system.settle(t + (m + 1) as f64 * h, &mut x);
             }
         }
         Ok(record)

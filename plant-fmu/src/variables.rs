@@ -63,6 +63,7 @@ pub enum Param {
     JointPhid(usize),
     JointJr(usize),
     JointPhir(usize),
+    JointTauRMax(usize),
     VsjL,
     VsjKs,
     VsjLead,
@@ -149,6 +150,7 @@ impl Param {
             Param::JointPhid(i) => &mut p.joints[i].phid,
             Param::JointJr(i) => &mut p.joints[i].jr,
             Param::JointPhir(i) => &mut p.joints[i].phir,
+            Param::JointTauRMax(i) => &mut p.joints[i].tau_r_max,
             Param::VsjL => &mut p.vsj.l,
             Param::VsjKs => &mut p.vsj.ks,
             Param::VsjLead => &mut p.vsj.lead,
@@ -234,7 +236,7 @@ impl Output {
             Output::K(i) => o.k[i],
             Output::Deflection(i) => o.deflection[i],
             Output::TauSpring(i) => o.tau_spring[i],
-            Output::TauR(i) => o.tau_resist[i],
+            Output::TauR(i) => o.tau_R[i],
             Output::EeX => o.ee_x,
             Output::EeY => o.ee_y,
             Output::EeVx => o.ee_vx,
@@ -290,7 +292,7 @@ mod tests {
             k: vec![0.0; 2],
             deflection: vec![0.0; 2],
             tau_spring: vec![0.0; 2],
-            tau_resist: vec![0.0; 2],
+            tau_R: vec![0.0; 2],
             ..Outputs::default()
         };
         for v in VARIABLES {

@@ -40,7 +40,8 @@ fn main() {
     tight.solver.max_step = 1e-3;
     let (reference, _, _) = run(&tight);
     let (out, secs, evals) = run(&params);
-    let signals: Vec<(&str, Box<dyn Fn(&vsj_dynamics::Outputs) -> f64>)> = vec![
+    type Signal = Box<dyn Fn(&vsj_dynamics::Outputs) -> f64>;
+    let signals: Vec<(&str, Signal)> = vec![
         ("base.omega", Box::new(|o| o.base_omega)),
         ("base.theta", Box::new(|o| o.base_theta)),
         ("qd1", Box::new(|o| o.qd[0])),
@@ -48,7 +49,7 @@ fn main() {
         ("theta_d_dot1", Box::new(|o| o.theta_d_dot[0])),
         ("theta_r1", Box::new(|o| o.theta_r[0])),
         ("k1", Box::new(|o| o.k[0])),
-        ("tau_R1", Box::new(|o| o.tau_resist[0])),
+        ("tau_R1", Box::new(|o| o.tau_R[0])),
         ("deflection2", Box::new(|o| o.deflection[1])),
         ("deflection1", Box::new(|o| o.deflection[0])),
         ("energy", Box::new(|o| o.energy)),

@@ -77,6 +77,7 @@ impl Params {
                         ".phid" => &mut joint.phid,
                         ".Jr" => &mut joint.jr,
                         ".phir" => &mut joint.phir,
+                        ".tau_r_max" => &mut joint.tau_r_max,
                         _ => return None,
                     }
                 } else if let Some((i, "")) = indexed(name, "init.k", self.init.k.len()) {
@@ -123,7 +124,9 @@ impl Params {
             names.extend(["m", "J", "a", "b"].map(|f| format!("link[{i}].{f}")));
         }
         for i in 1..=self.joints.len() {
-            names.extend(["N", "Jd", "phid", "Jr", "phir"].map(|f| format!("joint[{i}].{f}")));
+            names.extend(
+                ["N", "Jd", "phid", "Jr", "phir", "tau_r_max"].map(|f| format!("joint[{i}].{f}")),
+            );
         }
         names.extend(["vsj.L", "vsj.ks", "vsj.lead", "vsj.k_min", "vsj.k_max"].map(String::from));
         names.extend(["impact.t0", "impact.duration", "impact.Fx", "impact.Fy"].map(String::from));

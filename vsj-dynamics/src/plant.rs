@@ -1,11 +1,14 @@
 //! The plant as a co-simulation slave: time, state, held inputs, and `advance(h)`, which
-//! substeps with DOPRI5 and splits exactly at the impact's start and end (SPEC.md §2
-//! "Conventions"). No FMI here: `plant-fmu` wraps this.
+//! substeps with DOPRI5, splits exactly at the impact's start and end, and ends a substep at
+//! each adjustment-motor stop event (an arrival or a departure, located on the dense output)
+//! to apply it there (SPEC.md §2 "Conventions"). No FMI here: `plant-fmu` wraps this.
 
-use crate::integrator::{Dopri5, IntegrationError, IntegrationStats, OdeSystem, Tolerance};
+use crate::adjust_motor::{MotorMode, Transition};
+use crate::integrator::{Dopri5, Events, IntegrationError, IntegrationStats, OdeSystem, Tolerance};
 use crate::kinematics::{body_velocities, forward_kinematics};
 use crate::model::{Drive, Model, Workspace};
 use crate::params::{ImpactParams, ParamError, Params, StiffnessMode};
+use crate::planar::Vector;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -22,6 +25,7 @@ pub struct Inputs {
     pub tau_r: Vec<f64>,
     /// N m/rad, used in direct mode
     pub k_cmd: Vec<f64>,
+    /// Main-motor brake per joint (true: engaged).
     pub brake: Vec<bool>,
     /// N, inertial frame, at the tip
     pub f_ext: [f64; 2],
@@ -65,52 +69,88 @@ impl Inputs {
 
 /// Everything a user sees of the plant at one communication point (SPEC.md §2 outputs).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+///
+/// Per-joint vectors have one entry per joint, joint 1 first; everything is in the inertial frame.
+#[allow(non_snake_case)] // tau_R: the paper's, the FMU's and the wire's name
 pub struct Outputs {
+    /// Base COM x, m.
     pub base_x: f64,
+    /// Base COM y, m.
     pub base_y: f64,
+    /// Absolute base angle, rad.
     pub base_theta: f64,
+    /// Base COM velocity x, m/s.
     pub base_vx: f64,
+    /// Base COM velocity y, m/s.
     pub base_vy: f64,
+    /// Base angular rate, rad/s.
     pub base_omega: f64,
+    /// Joint angles, rad.
     pub q: Vec<f64>,
+    /// Joint rates, rad/s.
     pub qd: Vec<f64>,
+    /// Main-motor rotor angles, rad.
     pub theta_d: Vec<f64>,
+    /// Main-motor rotor speeds, rad/s.
     pub theta_d_dot: Vec<f64>,
+    /// Adjustment-motor angles, rad.
     pub theta_r: Vec<f64>,
+    /// Adjustment-motor speeds, rad/s.
     pub theta_r_dot: Vec<f64>,
+    /// Joint stiffness, N m/rad.
     pub k: Vec<f64>,
+    /// Spring deflection `q - theta_d / N`, rad.
     pub deflection: Vec<f64>,
+    /// Spring torque on the link, `-k s`, N m.
     pub tau_spring: Vec<f64>,
-    pub tau_resist: Vec<f64>,
+    /// Resistance torque on the adjustment motor, `0.5 s^2 dk/dtheta_r`, N m (FMU and wire
+    /// `tau_R`, the name it has in the paper).
+    pub tau_R: Vec<f64>,
+    /// Tip x, m.
     pub ee_x: f64,
+    /// Tip y, m.
     pub ee_y: f64,
+    /// Tip velocity x, m/s.
     pub ee_vx: f64,
+    /// Tip velocity y, m/s.
     pub ee_vy: f64,
     /// The tip force sensor, N, inertial frame: the external force on the tip, that is the
     /// scheduled impact while it acts (as `contact`) plus `F_ext`.
     pub ee_fx: f64,
     /// See `ee_fx`.
     pub ee_fy: f64,
+    /// Linear momentum x of the bodies, N s.
     pub momentum_px: f64,
+    /// Linear momentum y of the bodies, N s.
     pub momentum_py: f64,
+    /// Angular momentum of the bodies about the system COM, N m s (rotor spin excluded).
     pub momentum_l: f64,
+    /// Mechanical energy (bodies, rotors, springs), J.
     pub energy: f64,
+    /// Whether the scheduled impact force acts at this time.
     pub contact: bool,
 }
 
 /// What `advance` can refuse.
 #[derive(Clone, Debug, PartialEq, Error)]
 pub enum StepError {
+    /// The step size (s) is not finite and > 0.
     #[error("communication step size must be > 0 and finite, got {0}")]
     BadStepSize(f64),
+    /// An input, by its FMU-style name, is NaN or infinite.
     #[error("input {0} is not finite")]
     NonFiniteInput(String),
+    /// A per-joint input vector of the wrong length.
     #[error("input vector {name} has {actual} entries, expected {expected}")]
     InputLength {
+        /// The input.
         name: &'static str,
+        /// The number of joints.
         expected: usize,
+        /// Its length.
         actual: usize,
     },
+    /// The integrator failed; the plant is left as it was before the step.
     #[error(transparent)]
     Integration(#[from] IntegrationError),
 }
@@ -118,14 +158,24 @@ pub enum StepError {
 /// The restorable part of a plant (for FMU get/set/serialize state).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Snapshot {
+    /// The plant's parameters.
     pub params: Params,
+    /// Time, s.
     pub time: f64,
+    /// The state vector (layout: [`crate::model::StateLayout`]).
     pub state: Vec<f64>,
+    /// The direct-mode stiffness held since the last step, N m/rad.
     pub k_direct: Vec<f64>,
+    /// The brakes as sampled at the last step.
     pub brake: Vec<bool>,
+    /// The inputs set for the next step.
     pub inputs: Inputs,
+    /// The integrator's proposed next substep, s.
     pub next_step: f64,
+    /// The integrator's error scale: each state component's largest magnitude so far.
     pub magnitude: Vec<f64>,
+    /// Each adjustment motor's mode (free or on a stop).
+    pub motor_modes: Vec<MotorMode>,
 }
 
 struct System<'a> {
@@ -135,12 +185,33 @@ struct System<'a> {
 }
 
 impl OdeSystem for System<'_> {
-    fn rhs(&mut self, y: &[f64], dy: &mut [f64]) {
+    fn rhs(&mut self, _t: f64, y: &[f64], dy: &mut [f64]) {
         self.model.derivatives(self.ws, y, self.drive, dy);
     }
-    fn project(&mut self, y: &mut [f64]) -> bool {
-        self.model.apply_stops(y)
+}
+
+impl Events for System<'_> {
+    fn event_count(&self) -> usize {
+        self.model.event_count()
     }
+    fn event_functions(&mut self, _t: f64, y: &[f64], g: &mut [f64]) {
+        self.model.event_functions(y, self.drive, g);
+    }
+}
+
+/// Most stop events in one `advance` (arrivals and departures of all motors together); more is
+/// chattering, and the step is refused.
+pub const MAX_STOP_EVENTS: usize = 10_000;
+
+/// An adjustment motor reaching or leaving a stop during the last `advance`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StopEvent {
+    /// When, s.
+    pub t: f64,
+    /// Which joint (0-based).
+    pub joint: usize,
+    /// What happened.
+    pub transition: Transition,
 }
 
 /// A running plant.
@@ -155,6 +226,7 @@ pub struct Plant {
     drive: Drive,
     inputs: Inputs,
     stats: IntegrationStats,
+    events: Vec<StopEvent>,
 }
 
 impl Plant {
@@ -169,9 +241,11 @@ impl Plant {
             });
         }
         let n = params.n();
-        let state = model.initial_state(&params);
+        let mut state = model.initial_state(&params);
         let mut drive = Drive::idle(n, 0.0);
         drive.k_direct.clone_from(&params.init.k);
+        // A motor that starts on a stop (init.k at k_min or k_max) rests there.
+        model.settle_motors(&mut state, &mut drive, |_, _| {});
         Ok(Self {
             ws: Workspace::new(&model),
             solver: Dopri5::new(model.layout.dim()),
@@ -180,20 +254,33 @@ impl Plant {
             drive,
             inputs: Inputs::start(n),
             stats: IntegrationStats::default(),
+            events: Vec::new(),
             model,
             params,
         })
     }
 
+    /// Each adjustment motor's mode: free or resting on a stop.
+    pub fn motor_modes(&self) -> &[MotorMode] {
+        &self.drive.motor_modes
+    }
+
+    /// The stop arrivals and departures of the last `advance`, in time order.
+    pub fn stop_events(&self) -> &[StopEvent] {
+        &self.events
+    }
+
+    /// The parameters it was built from.
     pub fn params(&self) -> &Params {
         &self.params
     }
 
+    /// Its model.
     pub fn model(&self) -> &Model {
         &self.model
     }
 
-    /// s
+    /// Current time, s.
     pub fn time(&self) -> f64 {
         self.time
     }
@@ -203,6 +290,7 @@ impl Plant {
         &self.state
     }
 
+    /// The inputs the next `advance` samples.
     pub fn inputs(&self) -> &Inputs {
         &self.inputs
     }
@@ -231,6 +319,7 @@ impl Plant {
         Ok(())
     }
 
+    /// The inputs, to change in place (checked when `advance` samples them).
     pub fn inputs_mut(&mut self) -> &mut Inputs {
         &mut self.inputs
     }
@@ -261,7 +350,7 @@ impl Plant {
         let map = &self.model.stiffness_map;
         for i in 0..self.model.n() {
             self.drive.tau_d[i] = self.inputs.tau_d[i];
-            self.drive.tau_r[i] = self.inputs.tau_r[i];
+            self.drive.tau_r[i] = self.model.adjust_motors[i].saturate(self.inputs.tau_r[i]);
             self.drive.brake[i] = self.inputs.brake[i];
             if self.inputs.brake[i] {
                 y[lay.theta_d_dot(i)] = 0.0; // ideal brake: rotor energy is lost at once
@@ -274,6 +363,7 @@ impl Plant {
             }
         }
         let previous_k = std::mem::replace(&mut self.drive.k_direct, k_direct);
+        let previous_modes = self.drive.motor_modes.clone();
         self.drive.tau_base = self.inputs.tau_base;
 
         let (t_start, t_end) = (self.time, self.time + h);
@@ -296,33 +386,88 @@ impl Plant {
         let saved_next_step = self.solver.next_step;
         let saved_magnitude = self.solver.magnitude.clone();
         let mut stats = IntegrationStats::default();
-        for w in 0..count {
-            let (a, b) = (edges[w], edges[w + 1]);
-            let mid = 0.5 * (a + b);
-            let hit =
-                impact.duration > 0.0 && mid >= impact.t0 && mid < impact.t0 + impact.duration;
-            self.drive.tip_force = [
-                self.inputs.f_ext[0] + if hit { impact.fx } else { 0.0 },
-                self.inputs.f_ext[1] + if hit { impact.fy } else { 0.0 },
-            ];
-            let mut system = System {
-                model: &self.model,
-                ws: &mut self.ws,
-                drive: &self.drive,
-            };
-            match self.solver.integrate(&mut system, &mut y, a, b, &tolerance) {
-                Ok(s) => stats += s,
-                Err(e) => {
-                    self.drive.k_direct = previous_k;
-                    self.solver.next_step = saved_next_step;
-                    self.solver.magnitude = saved_magnitude;
-                    return Err(e.into());
+        let mut events = Vec::new();
+        let result = (|| -> Result<(), StepError> {
+            for w in 0..count {
+                let (mut a, b) = (edges[w], edges[w + 1]);
+                let mid = 0.5 * (a + b);
+                let hit =
+                    impact.duration > 0.0 && mid >= impact.t0 && mid < impact.t0 + impact.duration;
+                self.drive.tip_force = Vector::new(
+                    self.inputs.f_ext[0] + if hit { impact.fx } else { 0.0 },
+                    self.inputs.f_ext[1] + if hit { impact.fy } else { 0.0 },
+                );
+                if self.model.mode == StiffnessMode::Direct {
+                    let mut system = System {
+                        model: &self.model,
+                        ws: &mut self.ws,
+                        drive: &self.drive,
+                    };
+                    stats += self
+                        .solver
+                        .integrate(&mut system, &mut y, a, b, &tolerance)?;
+                    continue;
+                }
+                // Motor mode: substeps end at each stop event, where its transition applies.
+                self.model
+                    .settle_motors(&mut y, &mut self.drive, |joint, transition| {
+                        events.push(StopEvent {
+                            t: a,
+                            joint,
+                            transition,
+                        })
+                    });
+                loop {
+                    let mut system = System {
+                        model: &self.model,
+                        ws: &mut self.ws,
+                        drive: &self.drive,
+                    };
+                    let (work, event) =
+                        self.solver
+                            .integrate_to_event(&mut system, &mut y, a, b, &tolerance)?;
+                    stats += work;
+                    let Some(event) = event else { break };
+                    let (joint, done) =
+                        self.model
+                            .on_motor_event(event.index, &mut y, &mut self.drive);
+                    events.extend(done.into_iter().flatten().map(|transition| StopEvent {
+                        t: event.t,
+                        joint,
+                        transition,
+                    }));
+                    if events.len() > MAX_STOP_EVENTS {
+                        return Err(IntegrationError::TooManyEvents {
+                            t: event.t,
+                            limit: MAX_STOP_EVENTS,
+                        }
+                        .into());
+                    }
+                    a = event.t;
                 }
             }
+            // A motor that lands on a stop exactly at the end arrives there.
+            self.model
+                .settle_motors(&mut y, &mut self.drive, |joint, transition| {
+                    events.push(StopEvent {
+                        t: t_end,
+                        joint,
+                        transition,
+                    })
+                });
+            Ok(())
+        })();
+        if let Err(e) = result {
+            self.drive.k_direct = previous_k;
+            self.drive.motor_modes = previous_modes;
+            self.solver.next_step = saved_next_step;
+            self.solver.magnitude = saved_magnitude;
+            return Err(e);
         }
         self.state = y;
         self.time = t_end;
         self.stats += stats;
+        self.events = events;
         Ok(stats)
     }
 
@@ -353,8 +498,8 @@ impl Plant {
         out.base_vx = y[lay.nq()];
         out.base_vy = y[lay.nq() + 1];
         out.base_omega = y[lay.nq() + 2];
-        let tip_v = ws.velocity[n].point_velocity(ws.tip);
-        (out.ee_x, out.ee_y, out.ee_vx, out.ee_vy) = (ws.tip[0], ws.tip[1], tip_v[0], tip_v[1]);
+        let tip_v = ws.velocity[n].point_velocity(&ws.tip);
+        (out.ee_x, out.ee_y, out.ee_vx, out.ee_vy) = (ws.tip.x, ws.tip.y, tip_v.x, tip_v.y);
         let mut k = std::mem::take(&mut ws.k);
         let mut dk = std::mem::take(&mut ws.dk);
         model.joint_stiffness(y, &self.drive, &mut k, &mut dk);
@@ -373,7 +518,7 @@ impl Plant {
         per_joint(&|i| -k[i] * model.deflection(y, i), &mut out.tau_spring);
         per_joint(
             &|i| 0.5 * model.deflection(y, i).powi(2) * dk[i],
-            &mut out.tau_resist,
+            &mut out.tau_R,
         );
         ws.k = k;
         ws.dk = dk;
@@ -402,6 +547,7 @@ impl Plant {
             inputs: self.inputs.clone(),
             next_step: self.solver.next_step,
             magnitude: self.solver.magnitude.clone(),
+            motor_modes: self.drive.motor_modes.clone(),
         }
     }
 
@@ -413,6 +559,7 @@ impl Plant {
             || snapshot.magnitude.len() != plant.model.layout.dim()
             || snapshot.k_direct.len() != n
             || snapshot.brake.len() != n
+            || snapshot.motor_modes.len() != n
         {
             return Err(RestoreError::Shape);
         }
@@ -429,6 +576,34 @@ impl Plant {
         plant
             .set_inputs(snapshot.inputs)
             .map_err(|e| RestoreError::Inputs(e.to_string()))?;
+        if plant.model.mode == StiffnessMode::Motor {
+            let lay = plant.model.layout;
+            for (i, (motor, mode)) in plant
+                .model
+                .adjust_motors
+                .iter()
+                .zip(&snapshot.motor_modes)
+                .enumerate()
+            {
+                let (theta, theta_dot) = (
+                    snapshot.state[lay.theta_r(i)],
+                    snapshot.state[lay.theta_r_dot(i)],
+                );
+                let consistent = match motor.stop_angle(*mode) {
+                    Some(stop) => theta == stop && theta_dot == 0.0,
+                    None => (0.0..=motor.theta_max).contains(&theta),
+                };
+                if !consistent {
+                    return Err(RestoreError::MotorMode {
+                        joint: i + 1,
+                        mode: *mode,
+                        theta,
+                        theta_dot,
+                    });
+                }
+            }
+        }
+        plant.drive.motor_modes = snapshot.motor_modes;
         plant.state = snapshot.state;
         plant.drive.k_direct = snapshot.k_direct;
         plant.drive.brake = snapshot.brake;
@@ -441,12 +616,29 @@ impl Plant {
 /// A snapshot that does not describe a valid plant.
 #[derive(Clone, Debug, PartialEq, Error)]
 pub enum RestoreError {
+    /// Its parameters are invalid.
     #[error(transparent)]
     Params(#[from] ParamError),
+    /// A vector's length does not fit the number of links.
     #[error("snapshot vectors do not match the number of links")]
     Shape,
+    /// A value is NaN or infinite.
     #[error("snapshot holds non-finite values")]
     NonFinite,
+    /// Its inputs are invalid (the text says why).
     #[error("snapshot inputs are invalid: {0}")]
     Inputs(String),
+    /// An adjustment motor's mode contradicts its state: on a stop but not there at rest, or
+    /// free outside [0, theta_r_max].
+    #[error("adjustment motor {joint} is {mode:?} at theta_r = {theta} rad, theta_r_dot = {theta_dot} rad/s")]
+    MotorMode {
+        /// The joint, 1-based.
+        joint: usize,
+        /// Its mode.
+        mode: MotorMode,
+        /// Its angle, rad.
+        theta: f64,
+        /// Its speed, rad/s.
+        theta_dot: f64,
+    },
 }
