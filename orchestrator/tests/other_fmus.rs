@@ -73,8 +73,8 @@ fn table(text: &str) -> Vec<(u32, String, String, String)> {
 
 fn check_table<M: Model>(text: &str, type_of: impl Fn(&Variable) -> &'static str) {
     let rows = table(text);
-    assert_eq!(rows.len(), M::VARIABLES.len(), "{text}");
-    for (row, v) in rows.iter().zip(M::VARIABLES) {
+    assert_eq!(rows.len(), M::variables().len(), "{text}");
+    for (row, v) in rows.iter().zip(M::variables()) {
         let causality = match v.causality {
             Causality::Parameter => "parameter",
             Causality::Input => "input",
@@ -94,6 +94,7 @@ fn fmi2_type(v: &Variable) -> &'static str {
         Type::Float64 => "Real",
         Type::Int32 => "Integer",
         Type::Boolean => "Boolean",
+        Type::String => "String",
         Type::UInt64 | Type::Enumeration => unreachable!("not in the FMI 2.0 models"),
     }
 }
@@ -105,6 +106,7 @@ fn fmi3_type(v: &Variable) -> &'static str {
         Type::Boolean => "Boolean",
         Type::UInt64 => "UInt64",
         Type::Enumeration => "Enumeration",
+        Type::String => unreachable!("not in the FMI 3.0 layer"),
     }
 }
 
@@ -209,7 +211,7 @@ fn run_alone(identifier: &str) -> (Scenario, Vec<String>, Vec<Vec<f64>>) {
 fn outputs<M: Model>() -> Vec<String> {
     let mut names = vec!["time".to_string()];
     names.extend(
-        M::VARIABLES
+        M::variables()
             .iter()
             .filter(|v| v.causality == Causality::Output)
             .map(|v| v.name.to_string()),

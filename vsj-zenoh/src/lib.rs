@@ -6,7 +6,9 @@
 //!   scouting off, or the given JSON5 file, whose named files are checked first ([`files`]);
 //! - [`open`]: a session, with the error said plainly;
 //! - [`configure_run`]: the client of the per-run settings key (`vsj/{run}/controller/settings`);
-//! - [`discover_pool`]: the controllers reachable on a session, from their liveliness tokens.
+//! - [`discover_pool`]: the controllers reachable on a session, from their liveliness tokens;
+//! - [`step`]: the client of a controller's step key (liveliness, one query per step on a reused
+//!   querier, timeouts, a lost controller), shared by the orchestrator and the controller FMU.
 //!
 //! Key expressions come from `vsj_protocol::keys`; message encoding is `vsj_protocol::codec`.
 //! This crate holds no control or co-simulation logic.
@@ -14,6 +16,7 @@
 #![deny(missing_docs)]
 
 pub mod files;
+pub mod step;
 
 use anyhow::{anyhow, bail, Result};
 use std::collections::BTreeSet;

@@ -6,9 +6,9 @@
 use crate::instance::{Instance, Outcome, Refusal, Snapshot, INSTANCE_MAGIC};
 use crate::logger::{Logger, Severity};
 use crate::machine::{Call, State};
+use crate::model::{variable, Model, Type, Value};
 use std::ffi::{c_char, c_void, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use test_fmu_models::{variable, Model, Type, Value};
 
 pub type Status = u32;
 pub const OK: Status = 0;
@@ -127,7 +127,7 @@ pub unsafe fn text(p: *const c_char) -> Option<String> {
 
 /// Gets `vrs` of type `ty` into `values`, converted by `convert`.
 pub fn get_values<M: Model, T>(
-    inst: &Instance<M>,
+    inst: &mut Instance<M>,
     vrs: &[u32],
     values: &mut [T],
     ty: Type,

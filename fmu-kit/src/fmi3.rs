@@ -9,8 +9,8 @@ use crate::abi::{self, run, slice, slice_mut, Status};
 use crate::instance::{Instance, Refusal};
 use crate::logger::{Logger, Severity};
 use crate::machine::Call;
+use crate::model::{Model, Type, Value};
 use fmi_sys::fmi3::*;
-use test_fmu_models::{Model, Type, Value};
 
 pub unsafe fn instantiate_co_simulation<M: Model>(
     instanceName: fmi3String,
@@ -264,7 +264,7 @@ macro_rules! export_fmi3 {
             #![allow(non_snake_case, clippy::missing_safety_doc, clippy::too_many_arguments)]
             use $crate::fmi3 as k;
             use $crate::machine::Call;
-            use $crate::models::{Type, Value};
+            use $crate::model::{Type, Value};
             use $crate::sys::fmi3::*;
             type M = $model;
 

@@ -2,8 +2,11 @@
 //! model's FMI version. It declares only what the FMI layer implements, and avoids what the `fmi`
 //! 0.8 parsers refuse although the standard allows it (`canHandleMultipleSetPerTimeInstant`,
 //! annotations in a variable, and `unit` on an FMI 3.0 variable).
+//!
+//! The outputs' dependencies in ModelStructure follow [`Model::DIRECT_FEEDTHROUGH`]: none, or
+//! every input.
 
-use crate::{Causality, FmiVersion, Info, Model, Type, Value, Variability, Variable};
+use crate::model::{Causality, FmiVersion, Info, Model, Type, Value, Variability, Variable};
 use std::fmt::Write;
 
 fn escape(text: &str) -> String {
@@ -25,6 +28,7 @@ fn value_text(value: Value) -> String {
         Value::UInt64(u) => u.to_string(),
         Value::Boolean(b) => b.to_string(),
         Value::Enumeration(i) => i.to_string(),
+        Value::String(text) => escape(text),
     }
 }
 
@@ -114,16 +118,18 @@ fn state_capability(info: &Info, attribute: &str) -> String {
     }
 }
 
-fn fmi2(info: &Info, vars: &[Variable]) -> String {
+fn fmi2<M: Model>() -> String {
+    let (info, vars) = (&M::INFO, M::variables());
     let mut out = String::new();
     let _ = write!(
         out,
         "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<fmiModelDescription\n  fmiVersion=\"2.0\"\n  \
          modelName=\"{id}\"\n  guid=\"{token}\"\n  description=\"{description}\"\n  \
-         generationTool=\"vsj-cosim test-fmu-models\"\n  variableNamingConvention=\"structured\"\n  \
+         generationTool=\"vsj-cosim fmu-kit\"\n  variableNamingConvention=\"structured\"\n  \
          numberOfEventIndicators=\"0\">\n  <CoSimulation\n    modelIdentifier=\"{id}\"\n    \
-         canHandleVariableCommunicationStepSize=\"true\"\n    \
+         canHandleVariableCommunicationStepSize=\"{variable_step}\"\n    \
          canNotUseMemoryManagementFunctions=\"true\"{state}/>\n",
+        variable_step = M::VARIABLE_COMMUNICATION_STEP,
         id = info.identifier,
         token = info.token,
         description = escape(info.description),
@@ -136,6 +142,7 @@ fn fmi2(info: &Info, vars: &[Variable]) -> String {
             Type::Float64 => "Real",
             Type::Int32 => "Integer",
             Type::Boolean => "Boolean",
+            Type::String => "String",
             Type::UInt64 | Type::Enumeration => {
                 unreachable!("FMI 2.0 models have no UInt64 or Enumeration (the table test checks)")
             }
@@ -156,15 +163,31 @@ fn fmi2(info: &Info, vars: &[Variable]) -> String {
         .filter(|(_, v)| v.causality == Causality::Output)
         .map(|(i, _)| i + 1)
         .collect();
+    // Without direct feedthrough the outputs are functions of the state, so they depend on no
+    // input; with it, each output depends on every input of the same communication point.
+    let dependencies = if M::DIRECT_FEEDTHROUGH {
+        let inputs: Vec<String> = vars
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| v.causality == Causality::Input)
+            .map(|(i, _)| (i + 1).to_string())
+            .collect();
+        inputs.join(" ")
+    } else {
+        String::new()
+    };
     let _ = writeln!(out, "  <ModelStructure>");
     let _ = writeln!(out, "    <Outputs>");
     for i in &outputs {
-        // the outputs are functions of the state: no direct feedthrough from an input
-        let _ = writeln!(out, "      <Unknown index=\"{i}\" dependencies=\"\"/>");
+        let _ = writeln!(
+            out,
+            "      <Unknown index=\"{i}\" dependencies=\"{dependencies}\"/>"
+        );
     }
     let _ = writeln!(out, "    </Outputs>");
     let _ = writeln!(out, "    <InitialUnknowns>");
     for i in &outputs {
+        // dependencies left out: on every known (the parameters, and the inputs if any reach it)
         let _ = writeln!(out, "      <Unknown index=\"{i}\"/>");
     }
     let _ = writeln!(out, "    </InitialUnknowns>");
@@ -173,13 +196,14 @@ fn fmi2(info: &Info, vars: &[Variable]) -> String {
     out
 }
 
-fn fmi3(info: &Info, vars: &[Variable]) -> String {
+fn fmi3<M: Model>() -> String {
+    let (info, vars) = (&M::INFO, M::variables());
     let mut out = String::new();
     let _ = write!(
         out,
         "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<fmiModelDescription\n  fmiVersion=\"3.0\"\n  \
          modelName=\"{id}\"\n  instantiationToken=\"{token}\"\n  description=\"{description}\"\n  \
-         generationTool=\"vsj-cosim test-fmu-models\"\n  variableNamingConvention=\"structured\">\n  \
+         generationTool=\"vsj-cosim fmu-kit\"\n  variableNamingConvention=\"structured\">\n  \
          <CoSimulation\n    modelIdentifier=\"{id}\"\n    \
          canHandleVariableCommunicationStepSize=\"true\"\n    \
          fixedInternalStepSize=\"{dt}\"\n    hasEventMode=\"false\"{state}/>\n",
@@ -199,6 +223,7 @@ fn fmi3(info: &Info, vars: &[Variable]) -> String {
             Type::UInt64 => "UInt64",
             Type::Boolean => "Boolean",
             Type::Enumeration => "Enumeration",
+            Type::String => unreachable!("the FMI 3.0 layer has no String (the table test checks)"),
         };
         let start = v
             .start
@@ -209,10 +234,20 @@ fn fmi3(info: &Info, vars: &[Variable]) -> String {
     let _ = writeln!(out, "  </ModelVariables>");
     let _ = writeln!(out, "  <ModelStructure>");
     let outputs = vars.iter().filter(|v| v.causality == Causality::Output);
+    let dependencies = if M::DIRECT_FEEDTHROUGH {
+        let inputs: Vec<String> = vars
+            .iter()
+            .filter(|v| v.causality == Causality::Input)
+            .map(|v| v.vr.to_string())
+            .collect();
+        inputs.join(" ")
+    } else {
+        String::new()
+    };
     for v in outputs.clone() {
         let _ = writeln!(
             out,
-            "    <Output valueReference=\"{}\" dependencies=\"\"/>",
+            "    <Output valueReference=\"{}\" dependencies=\"{dependencies}\"/>",
             v.vr
         );
     }
@@ -227,54 +262,7 @@ fn fmi3(info: &Info, vars: &[Variable]) -> String {
 /// The `modelDescription.xml` of `M`.
 pub fn model_description<M: Model>() -> String {
     match M::INFO.version {
-        FmiVersion::V2 => fmi2(&M::INFO, M::VARIABLES),
-        FmiVersion::V3 => fmi3(&M::INFO, M::VARIABLES),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use crate::{FmiVersion, CATALOG};
-
-    #[test]
-    fn every_description_is_well_formed_and_lists_the_table() {
-        for fmu in CATALOG {
-            let xml = (fmu.model_description)();
-            let doc = roxmltree::Document::parse(&xml).unwrap_or_else(|e| panic!("{e}\n{xml}"));
-            let root = doc.root_element();
-            let version = root.attribute("fmiVersion").unwrap();
-            let token = match fmu.info.version {
-                FmiVersion::V2 => (version == "2.0").then(|| root.attribute("guid")),
-                FmiVersion::V3 => (version == "3.0").then(|| root.attribute("instantiationToken")),
-            };
-            assert_eq!(token.flatten(), Some(fmu.info.token));
-            let names: Vec<&str> = root
-                .descendants()
-                .filter(|n| n.attribute("valueReference").is_some() && n.has_attribute("name"))
-                .map(|n| n.attribute("name").unwrap())
-                .collect();
-            let table: Vec<&str> = fmu.variables.iter().map(|v| v.name).collect();
-            assert_eq!(names, table, "in model order");
-            let cs = root
-                .children()
-                .find(|n| n.has_tag_name("CoSimulation"))
-                .unwrap();
-            assert_eq!(cs.attribute("modelIdentifier"), Some(fmu.info.identifier));
-            let flag = cs
-                .attribute("canGetAndSetFMUstate")
-                .or(cs.attribute("canGetAndSetFMUState"));
-            assert_eq!(
-                flag.map(|f| f == "true"),
-                fmu.info.can_get_and_set_state,
-                "{}",
-                fmu.info.identifier
-            );
-        }
-    }
-
-    #[test]
-    fn descriptions_escape_their_text() {
-        let xml = super::model_description::<crate::Dahlquist>();
-        assert!(xml.contains("|x| &lt;= tolerance |x0|"));
+        FmiVersion::V2 => fmi2::<M>(),
+        FmiVersion::V3 => fmi3::<M>(),
     }
 }

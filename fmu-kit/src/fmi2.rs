@@ -8,8 +8,8 @@ use crate::abi::{self, run, slice, slice_mut, Status};
 use crate::instance::{Instance, Refusal};
 use crate::logger::Logger;
 use crate::machine::Call;
+use crate::model::{Model, Type, Value};
 use fmi_sys::fmi2::*;
-use test_fmu_models::{Model, Type, Value};
 
 pub unsafe fn instantiate<M: Model>(
     instanceName: fmi2String,
@@ -146,17 +146,55 @@ pub fn boolean(v: Value) -> Option<fmi2Boolean> {
     }
 }
 
-/// fmi2GetString and fmi2SetString: these models have no String variables.
-pub unsafe fn strings<M: Model>(
+/// fmi2GetString: the texts stay valid until the next fmi2GetString on this instance.
+pub unsafe fn get_strings<M: Model>(
     c: fmi2Component,
-    name: &str,
     vr: *const fmi2ValueReference,
     nvr: usize,
-    call: Call,
+    value: *mut fmi2String,
 ) -> Status {
-    run::<M>(c, call, name, |_| {
+    run::<M>(c, Call::Get, "fmi2GetString", |inst| {
         let vrs = unsafe { slice(vr, nvr, "vr") }?;
-        abi::no_such_type::<M>(vrs, "String")
+        let values = unsafe { slice_mut(value, nvr, "value") }?;
+        let mut texts = Vec::with_capacity(vrs.len());
+        for vr in vrs {
+            let text = inst.get_string(*vr)?;
+            texts.push(std::ffi::CString::new(text).map_err(|_| {
+                Refusal::error(format!("value reference {vr}: the text holds a NUL byte"))
+            })?);
+        }
+        for (slot, text) in values.iter_mut().zip(&texts) {
+            *slot = text.as_ptr();
+        }
+        inst.returned_strings = texts;
+        Ok(())
+    })
+}
+
+/// fmi2SetString.
+pub unsafe fn set_strings<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2String,
+) -> Status {
+    run::<M>(c, Call::Set, "fmi2SetString", |inst| {
+        let vrs = unsafe { slice(vr, nvr, "vr") }?;
+        let values = unsafe { slice(value, nvr, "value") }?;
+        for (vr, &text) in vrs.iter().zip(values) {
+            if text.is_null() {
+                return Err(Refusal::error(format!(
+                    "value reference {vr}: a String value must not be NULL"
+                )));
+            }
+            // SAFETY: the master passes NUL-terminated strings.
+            let text = unsafe { std::ffi::CStr::from_ptr(text) };
+            let text = text.to_str().map_err(|_| {
+                Refusal::error(format!("value reference {vr}: the text is not UTF-8"))
+            })?;
+            inst.set_string(*vr, text)?;
+        }
+        Ok(())
     })
 }
 
@@ -236,7 +274,7 @@ macro_rules! export_fmi2 {
             #![allow(non_snake_case, clippy::missing_safety_doc)]
             use $crate::fmi2 as k;
             use $crate::machine::Call;
-            use $crate::models::Type;
+            use $crate::model::Type;
             use $crate::sys::fmi2::*;
             type M = $model;
 
@@ -344,9 +382,9 @@ macro_rules! export_fmi2 {
                 c: fmi2Component,
                 vr: *const fmi2ValueReference,
                 nvr: usize,
-                _value: *mut fmi2String,
+                value: *mut fmi2String,
             ) -> fmi2Status {
-                unsafe { k::strings::<M>(c, "fmi2GetString", vr, nvr, Call::Get) }
+                unsafe { k::get_strings::<M>(c, vr, nvr, value) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2SetReal(
@@ -362,7 +400,7 @@ macro_rules! export_fmi2 {
                         vr,
                         nvr,
                         value,
-                        $crate::models::Value::Float64,
+                        $crate::model::Value::Float64,
                     )
                 }
             }
@@ -380,7 +418,7 @@ macro_rules! export_fmi2 {
                         vr,
                         nvr,
                         value,
-                        $crate::models::Value::Int32,
+                        $crate::model::Value::Int32,
                     )
                 }
             }
@@ -393,7 +431,7 @@ macro_rules! export_fmi2 {
             ) -> fmi2Status {
                 unsafe {
                     k::set::<M, _>(c, "fmi2SetBoolean", vr, nvr, value, |b: fmi2Boolean| {
-                        $crate::models::Value::Boolean(b != 0)
+                        $crate::model::Value::Boolean(b != 0)
                     })
                 }
             }
@@ -402,9 +440,9 @@ macro_rules! export_fmi2 {
                 c: fmi2Component,
                 vr: *const fmi2ValueReference,
                 nvr: usize,
-                _value: *const fmi2String,
+                value: *const fmi2String,
             ) -> fmi2Status {
-                unsafe { k::strings::<M>(c, "fmi2SetString", vr, nvr, Call::Set) }
+                unsafe { k::set_strings::<M>(c, vr, nvr, value) }
             }
             #[no_mangle]
             pub unsafe extern "C" fn fmi2GetFMUstate(

@@ -5,7 +5,7 @@
 
 use crate::logger::{Logger, Severity};
 use crate::machine::State;
-use test_fmu_models::{variable, Causality, FmiVersion, Model, Type, Value, Variability};
+use crate::model::{variable, Causality, FmiVersion, Model, Type, Value, Variability, Variable};
 
 /// A refused call: its status and the message naming the problem.
 #[derive(Clone, Debug, PartialEq)]
@@ -36,10 +36,6 @@ pub type Outcome<T = ()> = Result<T, Refusal>;
 /// what makes state pointers safe).
 pub const INSTANCE_MAGIC: u64 = 0x5445_5354_464d_5531;
 
-/// Most internal steps one doStep may take: a communication step beyond this is refused rather
-/// than left to run for minutes.
-pub const MAX_SUBSTEPS: f64 = 1e7;
-
 /// What a saved FMU state holds.
 #[derive(Clone)]
 pub struct Snapshot<M> {
@@ -61,6 +57,9 @@ pub struct Instance<M: Model> {
     /// The addresses of the saved states this instance handed out and has not freed; freeing
     /// the instance frees them (FMI 2.0 §2.1.5, FMI 3.0 §2.3.6).
     pub saved_states: Vec<usize>,
+    /// The texts the last fmi2GetString handed out: they stay valid until the next call (FMI 2.0
+    /// §2.1.7).
+    pub returned_strings: Vec<std::ffi::CString>,
 }
 
 /// The type's name in `M`'s FMI version, for messages.
@@ -73,6 +72,7 @@ pub fn type_name<M: Model>(ty: Type) -> &'static str {
         (_, Type::UInt64) => "UInt64",
         (_, Type::Boolean) => "Boolean",
         (_, Type::Enumeration) => "Enumeration",
+        (_, Type::String) => "String",
     }
 }
 
@@ -92,6 +92,7 @@ impl<M: Model> Instance<M> {
             stop_time: None,
             time: 0.0,
             saved_states: vec![],
+            returned_strings: vec![],
         }
     }
 
@@ -138,6 +139,7 @@ impl<M: Model> Instance<M> {
         self.start_time = start;
         self.stop_time = stop;
         self.time = start;
+        self.model.setup_experiment(start, stop);
         Ok(())
     }
 
@@ -159,8 +161,8 @@ impl<M: Model> Instance<M> {
         Ok(())
     }
 
-    /// The value of `vr`, which must have type `ty`.
-    pub fn get(&self, vr: u32, ty: Type) -> Outcome<Value> {
+    /// The variable of `vr`, which must have type `ty`.
+    fn typed(vr: u32, ty: Type) -> Outcome<&'static Variable> {
         let var = variable::<M>(vr).ok_or_else(|| {
             Refusal::error(format!("there is no variable with value reference {vr}"))
         })?;
@@ -172,67 +174,97 @@ impl<M: Model> Instance<M> {
                 type_name::<M>(ty)
             )));
         }
-        if var.causality == Causality::Independent {
-            return Ok(Value::Float64(self.time));
-        }
+        Ok(var)
+    }
+
+    /// Reads `read` from the model as it is now: in Initialization Mode a preview whose
+    /// calculated values follow from the parameters and inputs set so far; while stepping, the
+    /// model brought up to date with its inputs first when its outputs feed through from them
+    /// (`var` is an output). In the other states, the values as they were left.
+    fn reading<T>(&mut self, var: &Variable, read: impl Fn(&M) -> Option<T>) -> Outcome<T> {
+        let evaluate = M::DIRECT_FEEDTHROUGH && var.causality == Causality::Output;
         let value = if self.state == State::InitializationMode {
-            // the calculated values follow from the parameters set so far
-            let mut preview = self.model.clone();
-            preview
-                .initialize()
+            let mut preview = self
+                .model
+                .preview()
                 .map_err(|e| Refusal::error(format!("invalid parameters: {e}")))?;
-            preview.get(vr)
+            if evaluate {
+                preview.evaluate().map_err(Refusal::error)?;
+            }
+            read(&preview)
         } else {
-            self.model.get(vr)
+            if evaluate && self.state == State::Stepping {
+                self.model.evaluate().map_err(Refusal::error)?;
+            }
+            read(&self.model)
         };
         value.ok_or_else(|| Refusal::error(format!("{} has no value", var.name)))
     }
 
-    /// Sets `vr` to `value`, if its causality and variability allow it in the current state.
-    pub fn set(&mut self, vr: u32, value: Value) -> Outcome {
-        let var = variable::<M>(vr).ok_or_else(|| {
-            Refusal::error(format!("there is no variable with value reference {vr}"))
-        })?;
-        if var.ty != value.type_of() {
-            return Err(Refusal::error(format!(
-                "{} (value reference {vr}) is {}, not {}",
-                var.name,
-                type_name::<M>(var.ty),
-                type_name::<M>(value.type_of())
-            )));
+    /// The value of `vr`, which must have type `ty` (not String: see [`Instance::get_string`]).
+    pub fn get(&mut self, vr: u32, ty: Type) -> Outcome<Value> {
+        let var = Self::typed(vr, ty)?;
+        if var.causality == Causality::Independent {
+            return Ok(Value::Float64(self.time));
         }
-        if let Value::Float64(x) = value {
-            if x.is_nan() {
-                return Err(Refusal::error(format!("{} = NaN is refused", var.name)));
-            }
-        }
+        self.reading(var, |model| model.get(vr))
+    }
+
+    /// The value of the String variable `vr`.
+    pub fn get_string(&mut self, vr: u32) -> Outcome<String> {
+        let var = Self::typed(vr, Type::String)?;
+        self.reading(var, |model| model.get_string(vr))
+    }
+
+    /// Refuses to set `var` unless its causality and variability allow it in the current state.
+    fn check_settable(&self, var: &Variable) -> Outcome {
         let settable = match (var.causality, var.variability) {
             (Causality::Input, _) => true,
             (Causality::Parameter, Variability::Tunable) => true,
             (Causality::Parameter, _) => self.state != State::Stepping,
             _ => false,
         };
-        if !settable {
-            let why = match var.causality {
-                Causality::Parameter => {
-                    "a fixed parameter: it can only be set before initialization ends"
-                }
-                Causality::Output => "an output",
-                Causality::Independent => "the independent variable",
-                Causality::Input => unreachable!(),
-            };
-            return Err(Refusal::error(format!(
-                "{} cannot be set now: it is {why}",
-                var.name
-            )));
+        if settable {
+            return Ok(());
         }
+        let why = match var.causality {
+            Causality::Parameter => {
+                "a fixed parameter: it can only be set before initialization ends"
+            }
+            Causality::Output => "an output",
+            Causality::Independent => "the independent variable",
+            Causality::Input => unreachable!(),
+        };
+        Err(Refusal::error(format!(
+            "{} cannot be set now: it is {why}",
+            var.name
+        )))
+    }
+
+    /// Sets the String variable `vr` to `value`, if its causality and variability allow it now.
+    pub fn set_string(&mut self, vr: u32, value: &str) -> Outcome {
+        let var = Self::typed(vr, Type::String)?;
+        self.check_settable(var)?;
+        self.model
+            .set_string(vr, value)
+            .map_err(|e| Refusal::error(format!("{} = {value:?} is refused: {e}", var.name)))
+    }
+
+    /// Sets `vr` to `value`, if its causality and variability allow it in the current state.
+    pub fn set(&mut self, vr: u32, value: Value) -> Outcome {
+        let var = Self::typed(vr, value.type_of())?;
+        if let Value::Float64(x) = value {
+            if x.is_nan() {
+                return Err(Refusal::error(format!("{} = NaN is refused", var.name)));
+            }
+        }
+        self.check_settable(var)?;
         self.model
             .set(vr, value)
             .map_err(|e| Refusal::error(format!("{} = {value:?} is refused: {e}", var.name)))
     }
 
-    /// Advances from `t` by `h`: whole internal steps of the model's size, and one shorter step
-    /// for a remainder that is more than rounding.
+    /// Advances from `t` by `h` ([`Model::do_step`]).
     pub fn do_step(&mut self, t: f64, h: f64) -> Outcome {
         if !(h.is_finite() && h > 0.0) {
             return Err(Refusal::error(format!(
@@ -245,27 +277,7 @@ impl<M: Model> Instance<M> {
                 self.time
             )));
         }
-        let dt = M::INFO.internal_step;
-        let ratio = h / dt;
-        if ratio > MAX_SUBSTEPS {
-            return Err(Refusal::error(format!(
-                "a step of {h} s would take {ratio:.3e} internal steps of {dt} s (at most \
-                 {MAX_SUBSTEPS:e})"
-            )));
-        }
-        let whole = ratio.round();
-        let (full, rest) = if whole >= 1.0 && (whole * dt - h).abs() <= 1e-9 * h {
-            (whole as u64, 0.0)
-        } else {
-            let full = ratio.floor();
-            (full as u64, h - full * dt)
-        };
-        for _ in 0..full {
-            self.model.advance(dt);
-        }
-        if rest > 0.0 {
-            self.model.advance(rest);
-        }
+        self.model.do_step(t, h).map_err(Refusal::error)?;
         self.time = t + h;
         Ok(())
     }
@@ -317,117 +329,5 @@ impl<M: Model> Instance<M> {
 
     pub fn stop_time(&self) -> Option<f64> {
         self.stop_time
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use test_fmu_models::{dahlquist, oscillator, Dahlquist, Oscillator};
-
-    fn silent() -> Logger {
-        Logger::Fmi3 {
-            callback: None,
-            environment: std::ptr::null_mut(),
-        }
-    }
-
-    fn stepping<M: Model>() -> Instance<M> {
-        let mut inst = Instance::<M>::new(silent(), false);
-        inst.setup_experiment(0.0, Some(10.0)).unwrap();
-        inst.enter_initialization_mode().unwrap();
-        inst.exit_initialization_mode().unwrap();
-        inst
-    }
-
-    #[test]
-    fn a_step_and_the_same_step_plus_an_ulp_give_the_same_state() {
-        let mut a = stepping::<Dahlquist>();
-        let mut b = stepping::<Dahlquist>();
-        let h = 0.1;
-        a.do_step(0.0, h).unwrap();
-        b.do_step(0.0, f64::from_bits(h.to_bits() + 1)).unwrap();
-        assert_eq!(
-            a.get(dahlquist::X, Type::Float64),
-            b.get(dahlquist::X, Type::Float64)
-        );
-        assert_eq!(
-            a.get(dahlquist::STEPS, Type::UInt64),
-            Ok(Value::UInt64(100))
-        );
-    }
-
-    #[test]
-    fn a_step_that_is_not_a_multiple_ends_with_a_short_internal_step() {
-        let mut inst = stepping::<Dahlquist>();
-        inst.do_step(0.0, 0.0105).unwrap();
-        assert_eq!(
-            inst.get(dahlquist::STEPS, Type::UInt64),
-            Ok(Value::UInt64(11))
-        );
-        let Ok(Value::Float64(x)) = inst.get(dahlquist::X, Type::Float64) else {
-            unreachable!()
-        };
-        assert!((x - (-0.0105f64).exp()).abs() < 1e-15);
-        assert_eq!(
-            inst.get(dahlquist::TIME, Type::Float64),
-            Ok(Value::Float64(0.0105))
-        );
-    }
-
-    #[test]
-    fn refusals_name_the_problem() {
-        let mut inst = stepping::<Oscillator>();
-        let e = inst.set(oscillator::MASS, Value::Float64(2.0)).unwrap_err();
-        assert!(e.message.contains("fixed parameter"), "{}", e.message);
-        let e = inst
-            .set(oscillator::POSITION, Value::Float64(2.0))
-            .unwrap_err();
-        assert!(e.message.contains("an output"), "{}", e.message);
-        let e = inst
-            .set(oscillator::FORCE, Value::Float64(f64::NAN))
-            .unwrap_err();
-        assert!(e.message.contains("NaN"), "{}", e.message);
-        let e = inst.get(oscillator::CROSSINGS, Type::Float64).unwrap_err();
-        assert!(e.message.contains("is Integer, not Real"), "{}", e.message);
-        assert!(inst.get(99, Type::Float64).is_err());
-        assert!(inst.do_step(0.5, 0.01).is_err(), "not at the FMU's time");
-        assert!(inst.do_step(0.0, -0.01).is_err());
-        assert!(inst.do_step(0.0, 1e9).is_err(), "too many internal steps");
-        // tunable parameters and inputs may change while stepping
-        inst.set(oscillator::THRESHOLD, Value::Float64(2.0))
-            .unwrap();
-        assert_eq!(
-            inst.get(oscillator::ABOVE, Type::Boolean),
-            Ok(Value::Boolean(false))
-        );
-        inst.set(oscillator::FORCE, Value::Float64(1.0)).unwrap();
-        inst.do_step(0.0, 0.01).unwrap();
-    }
-
-    #[test]
-    fn outputs_in_initialization_mode_follow_the_parameters() {
-        let mut inst = Instance::<Oscillator>::new(silent(), false);
-        inst.setup_experiment(0.0, None).unwrap();
-        inst.set(oscillator::X0, Value::Float64(0.25)).unwrap();
-        inst.enter_initialization_mode().unwrap();
-        assert_eq!(
-            inst.get(oscillator::POSITION, Type::Float64),
-            Ok(Value::Float64(0.25))
-        );
-    }
-
-    #[test]
-    fn a_restored_snapshot_repeats_the_steps_exactly() {
-        let mut inst = stepping::<Dahlquist>();
-        inst.do_step(0.0, 0.1).unwrap();
-        let saved = inst.snapshot();
-        inst.do_step(0.1, 0.1).unwrap();
-        let first = inst.get(dahlquist::X, Type::Float64);
-        inst.restore(&saved);
-        inst.do_step(0.1, 0.1).unwrap();
-        assert_eq!(inst.get(dahlquist::X, Type::Float64), first);
-        assert!(stepping::<Oscillator>().check_state_capability().is_err());
-        assert!(inst.check_state_capability().is_ok());
     }
 }
