@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Installs what the build and the tests need on a fresh Debian machine with Rust:
 # libclang (bindgen, for fmi-sys), a C++ compiler (libFuzzer, for scripts/fuzz.sh), a TrueType
-# font for the plots, openssl (test certificates), and a Python venv with fmpy,
-# fmu-manipulation-toolbox, eclipse-zenoh and pytest.
+# font for the plots, openssl (test certificates), libtbb12 (ecospy's library links it), and a
+# Python venv with fmpy, fmu-manipulation-toolbox, eclipse-zenoh, pytest and the SSP masters
+# libcosimpy and ecospy.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -34,7 +35,14 @@ if ! command -v openssl >/dev/null; then
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq openssl >/dev/null
 fi
 
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import fmpy, fmpy.validation, pytest, scipy, fmu_manipulation_toolbox, zenoh" 2>/dev/null; then
+if ! ls /usr/lib/*/libtbb.so.12 >/dev/null 2>&1; then
+    echo "setup: installing libtbb12 (ecospy's shared library links libtbb.so.12)"
+    if [ "$(id -u)" -eq 0 ]; then SUDO=""; else SUDO="sudo"; fi
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq libtbb12 >/dev/null
+fi
+
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import fmpy, fmpy.validation, pytest, scipy, fmu_manipulation_toolbox, zenoh, libcosimpy, ecospy" 2>/dev/null; then
     echo "setup: creating the Python venv (.venv)"
     python3 -m venv .venv
     .venv/bin/pip install -q --upgrade pip

@@ -1,6 +1,7 @@
-//! Build tasks. `cargo xtask fmu` builds the plant library in release mode and packages
-//! `target/fmu/vsj_space_manipulator.fmu`; `cargo xtask test-fmus` builds and packages the test
-//! FMUs of `tests/fmus` (other models than our plant, FMI 2.0 and 3.0) as `target/fmu/tests/*.fmu`.
+//! Build tasks. `cargo xtask fmu` builds the plant and controller libraries in release mode and
+//! packages `target/fmu/vsj_space_manipulator.fmu` and `target/fmu/vsj_controller.fmu`;
+//! `cargo xtask test-fmus` builds and packages the test FMUs of `tests/fmus` (other models than our
+//! plant, FMI 2.0 and 3.0) as `target/fmu/tests/*.fmu`.
 
 use anyhow::{bail, Context, Result};
 use std::io::Write;
@@ -8,6 +9,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 const MODEL_IDENTIFIER: &str = "vsj_space_manipulator";
+const CONTROLLER_IDENTIFIER: &str = "vsj_controller";
 
 fn workspace_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -76,8 +78,44 @@ fn read(path: &Path) -> Result<Vec<u8>> {
     std::fs::read(path).with_context(|| format!("reading {}", path.display()))
 }
 
+/// The plant FMU and the controller FMU, built together.
+fn fmus(root: &Path) -> Result<Vec<PathBuf>> {
+    build_libraries(
+        root,
+        &["plant-fmu".to_string(), "controller-fmu".to_string()],
+    )?;
+    Ok(vec![plant_fmu(root)?, controller_fmu(root)?])
+}
+
+/// The controller FMU: its modelDescription.xml is the one `controller-fmu`'s test holds equal
+/// to what `fmu-kit` writes from its variable table.
+fn controller_fmu(root: &Path) -> Result<PathBuf> {
+    let lib = library(root, CONTROLLER_IDENTIFIER)?;
+    let fmu = root
+        .join("target")
+        .join("fmu")
+        .join(format!("{CONTROLLER_IDENTIFIER}.fmu"));
+    package(
+        &fmu,
+        &[
+            (
+                "modelDescription.xml".to_string(),
+                read(&root.join("controller-fmu/modelDescription.xml"))?,
+            ),
+            (
+                format!("binaries/linux64/{CONTROLLER_IDENTIFIER}.so"),
+                read(&lib)?,
+            ),
+            (
+                "documentation/index.html".to_string(),
+                read(&root.join("controller-fmu/documentation/index.html"))?,
+            ),
+        ],
+    )?;
+    Ok(fmu)
+}
+
 fn plant_fmu(root: &Path) -> Result<PathBuf> {
-    build_libraries(root, &["plant-fmu".to_string()])?;
     let lib = library(root, MODEL_IDENTIFIER)?;
     let fmu = root
         .join("target")
@@ -147,7 +185,9 @@ fn main() -> Result<()> {
     let task = std::env::args().nth(1).unwrap_or_default();
     match task.as_str() {
         "fmu" => {
-            println!("{}", plant_fmu(&workspace_root())?.display());
+            for fmu in fmus(&workspace_root())? {
+                println!("{}", fmu.display());
+            }
             Ok(())
         }
         "test-fmus" => {
