@@ -3,8 +3,8 @@
 use crate::case::{open_case, ControllerAt};
 use crate::link::LinkError;
 use crate::lockstep::{Resume, Supervisor};
-use crate::metrics::{self, Metrics};
-use crate::process::{spawn_controller, ChildGuard};
+use crate::metrics::{self, CaseMetrics};
+use crate::process::ChildGuard;
 use crate::record::Trajectory;
 use crate::scenario::{OnFailure, PolicyKind, Scenario};
 use anyhow::{anyhow, bail, Context, Result};
@@ -72,13 +72,15 @@ pub struct Network {
     pub run: String,
     /// the endpoints, or a Zenoh config file
     pub zenoh: ZenohArgs,
+    /// the Zenoh endpoint of a live dashboard to feed (`--dashboard`; see [`crate::dashboard`])
+    pub dashboard: Option<String>,
 }
 
 /// The result of one case.
 pub struct Case {
     pub name: String,
     pub trajectory: Trajectory,
-    pub metrics: Metrics,
+    pub metrics: CaseMetrics,
     /// the controller failures the run resumed from
     pub resumes: Vec<Resume>,
 }
@@ -110,9 +112,15 @@ pub fn run_case(
         ControllerMode::Spawn => {
             let settings = write_settings(dir, scenario)?;
             let log = dir.join("controller.log");
-            let spawned = spawn_controller(policy, settings.as_deref(), Some(&log))?;
+            let spawned = crate::process::spawn_controller_with(
+                policy,
+                settings.as_deref(),
+                Some(&log),
+                &crate::dashboard::controller_args(net),
+            )?;
             let mut zenoh = net.zenoh.clone();
             zenoh.connect.insert(0, spawned.endpoint.clone());
+            zenoh.connect.extend(crate::dashboard::endpoints(net));
             child = Some(spawned);
             Some(vsj_zenoh::open(zenoh.config()?)?)
         }
@@ -121,6 +129,7 @@ pub fn run_case(
             if zenoh.listen.is_empty() && zenoh.connect.is_empty() {
                 zenoh.listen = vec!["tcp/127.0.0.1:7447".to_string()];
             }
+            zenoh.connect.extend(crate::dashboard::endpoints(net));
             Some(vsj_zenoh::open(zenoh.config()?)?)
         }
     };
@@ -141,7 +150,6 @@ pub fn run_case(
         )),
         None => e,
     })?;
-    let joints = case.joints().unwrap_or(scenario.connections.joints);
     let bar = if show_progress {
         indicatif::ProgressBar::new(scenario.steps() as u64)
     } else {
@@ -154,6 +162,18 @@ pub fn run_case(
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     bar.set_prefix(policy.to_string());
+    let announcer = match &case.controller {
+        Some((wiring, _)) => crate::dashboard::Announcer::start(
+            session.as_ref(),
+            &net.run,
+            policy,
+            &mut case.slave,
+            wiring,
+            scenario,
+            net.dashboard.is_some(),
+        ),
+        None => None,
+    };
     let result = case.lockstep(scenario).run(
         |k| bar.set_position(k as u64),
         &mut Master {
@@ -166,8 +186,11 @@ pub fn run_case(
     let csv = dir.join("trajectory.csv");
     match result {
         Ok(finished) => {
+            if let (Some(a), Some((wiring, _))) = (&announcer, &case.controller) {
+                a.end(wiring, &finished.trajectory, None);
+            }
             finished.trajectory.write_csv(&csv)?;
-            let metrics = metrics::of_trajectory(&finished.trajectory, joints);
+            let metrics = metrics::of_trajectory(&finished.trajectory, &scenario.connections);
             if !finished.resumes.is_empty() {
                 eprintln!(
                     "{policy}: completed after {} resume(s)",
@@ -182,6 +205,9 @@ pub fn run_case(
             })
         }
         Err(aborted) => {
+            if let (Some(a), Some((wiring, _))) = (&announcer, &case.controller) {
+                a.end(wiring, &aborted.trajectory, Some(&aborted.error));
+            }
             aborted.trajectory.write_csv(&csv)?;
             let rows = aborted.trajectory.rows.len();
             let resumed = match aborted.resumes.len() {
@@ -197,33 +223,85 @@ pub fn run_case(
 }
 
 /// summary.json: `{"cases": {case: metrics + resumes + resume_log}, "relative": {metric: soft/fixed},
-/// "resumes": total}`; each case's `resumes` counts the controller failures it resumed from, and
-/// `resume_log` lists them.
+/// "relative_to_fixed": {case: {metric: case/fixed}}, "resumes": total}`.
+///
+/// - An unavailable metric is `null`, and the case's `unavailable` says why (see
+///   [`metrics::of_trajectory`]).
+/// - Each case's `resumes` counts the controller failures it resumed from, and `resume_log` lists
+///   them.
+/// - `relative` is SPEC §5's soft-grasp/fixed, present when both cases ran; `relative_to_fixed`
+///   gives every other case against fixed. A ratio with a zero denominator is `null`.
 pub fn write_summary(path: &Path, cases: &[&Case]) -> Result<serde_json::Value> {
     let mut by_name = BTreeMap::new();
     for c in cases {
-        let mut entry = serde_json::to_value(c.metrics)?;
+        // An unavailable metric is NaN, which serde_json writes as null; its reason goes beside it.
+        let mut entry = serde_json::to_value(c.metrics.metrics)?;
+        if !c.metrics.unavailable.is_empty() {
+            entry["unavailable"] = json!(c
+                .metrics
+                .unavailable
+                .iter()
+                .map(|(m, why)| (m.name(), why))
+                .collect::<BTreeMap<_, _>>());
+        }
         entry["resumes"] = json!(c.resumes.len());
         entry["resume_log"] = serde_json::to_value(&c.resumes)?;
         by_name.insert(c.name.clone(), entry);
     }
     let total: usize = cases.iter().map(|c| c.resumes.len()).sum();
     let mut summary = json!({ "cases": by_name, "resumes": total });
-    let fixed = cases.iter().find(|c| c.name == PolicyKind::Fixed.name());
-    let soft = cases
-        .iter()
-        .find(|c| c.name == PolicyKind::SoftGrasp.name());
-    if let (Some(f), Some(s)) = (fixed, soft) {
-        let relative: BTreeMap<&str, f64> = s
+    let ratios = |case: &Case, base: &Case| -> BTreeMap<&'static str, f64> {
+        case.metrics
             .metrics
             .iter()
-            .map(|(metric, soft)| (metric.name(), soft / f.metrics.get(metric)))
+            .map(|(metric, value)| (metric.name(), value / base.metrics.metrics.get(metric)))
+            .collect()
+    };
+    if let Some(fixed) = cases.iter().find(|c| c.name == PolicyKind::Fixed.name()) {
+        if let Some(soft) = cases
+            .iter()
+            .find(|c| c.name == PolicyKind::SoftGrasp.name())
+        {
+            summary["relative"] = json!(ratios(soft, fixed));
+        }
+        let others: BTreeMap<&str, BTreeMap<&str, f64>> = cases
+            .iter()
+            .filter(|c| c.name != fixed.name)
+            .map(|c| (c.name.as_str(), ratios(c, fixed)))
             .collect();
-        summary["relative"] = json!(relative);
+        if !others.is_empty() {
+            summary["relative_to_fixed"] = json!(others);
+        }
     }
     std::fs::write(path, serde_json::to_string_pretty(&summary)? + "\n")
         .with_context(|| format!("writing {}", path.display()))?;
     Ok(summary)
+}
+
+/// The plots of `cases` into `out`, and a line on stderr for each figure left out.
+fn plot(out: &Path, cases: &[Case], scenario: &Scenario) -> Result<()> {
+    let pairs: Vec<(&str, &Trajectory)> = cases
+        .iter()
+        .map(|c| (c.name.as_str(), &c.trajectory))
+        .collect();
+    let figures = crate::plots::write_all(out, &pairs, &scenario.connections)?;
+    for skipped in &figures.skipped {
+        eprintln!("plots: {skipped}");
+    }
+    Ok(())
+}
+
+fn load(scenario_path: &Path, on_failure: Option<OnFailure>) -> Result<Scenario> {
+    let mut scenario = Scenario::load(scenario_path)?;
+    if let Some(on_failure) = on_failure {
+        scenario.controller.on_failure = on_failure;
+    }
+    Ok(scenario)
+}
+
+fn out_dir(out: Option<&Path>, scenario_path: &Path) -> PathBuf {
+    out.map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("results").join(Scenario::name(scenario_path)))
 }
 
 /// `orchestrator run`: one case into `out`.
@@ -236,13 +314,8 @@ pub fn run(
     out: Option<&Path>,
     plots: bool,
 ) -> Result<PathBuf> {
-    let mut scenario = Scenario::load(scenario_path)?;
-    if let Some(on_failure) = on_failure {
-        scenario.controller.on_failure = on_failure;
-    }
-    let out = out
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| PathBuf::from("results").join(Scenario::name(scenario_path)));
+    let scenario = load(scenario_path, on_failure)?;
+    let out = out_dir(out, scenario_path);
     let name = match mode {
         ControllerMode::None => "none".to_string(),
         _ => policy.unwrap_or(scenario.controller.policy).to_string(),
@@ -256,20 +329,19 @@ pub fn run(
         std::io::IsTerminal::is_terminal(&std::io::stderr()),
     )?;
     let summary = write_summary(&out.join("summary.json"), &[&case])?;
+    let cases = [case];
     if plots {
-        crate::plots::write_all(
-            &out,
-            &[(case.name.as_str(), &case.trajectory)],
-            scenario.connections.joints,
-        )?;
+        plot(&out, &cases, &scenario)?;
     }
-    println!("{}", serde_json::to_string_pretty(&summary)?);
+    crate::outln!("{}", serde_json::to_string_pretty(&summary)?)?;
     Ok(out)
 }
 
-/// `orchestrator compare`: fixed against soft-grasp, side by side.
+/// `orchestrator compare`: every policy of `policies` (default: fixed and soft-grasp) on the same
+/// scenario, each case in `out/<policy>/`, side by side in one summary and overlaid in the plots.
 pub fn compare(
     scenario_path: &Path,
+    policies: &[PolicyKind],
     mode: ControllerMode,
     on_failure: Option<OnFailure>,
     net: &Network,
@@ -279,15 +351,13 @@ pub fn compare(
     if mode == ControllerMode::None {
         bail!("compare needs a controller: use --controller spawn or external");
     }
-    let mut scenario = Scenario::load(scenario_path)?;
-    if let Some(on_failure) = on_failure {
-        scenario.controller.on_failure = on_failure;
+    if policies.is_empty() {
+        bail!("compare needs at least one policy");
     }
-    let out = out
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| PathBuf::from("results").join(Scenario::name(scenario_path)));
+    let scenario = load(scenario_path, on_failure)?;
+    let out = out_dir(out, scenario_path);
     let mut cases = vec![];
-    for policy in [PolicyKind::Fixed, PolicyKind::SoftGrasp] {
+    for policy in policies {
         let case = run_case(
             &scenario,
             policy.name(),
@@ -302,12 +372,8 @@ pub fn compare(
     let refs: Vec<&Case> = cases.iter().collect();
     let summary = write_summary(&out.join("summary.json"), &refs)?;
     if plots {
-        let pairs: Vec<(&str, &Trajectory)> = cases
-            .iter()
-            .map(|c| (c.name.as_str(), &c.trajectory))
-            .collect();
-        crate::plots::write_all(&out, &pairs, scenario.connections.joints)?;
+        plot(&out, &cases, &scenario)?;
     }
-    println!("{}", serde_json::to_string_pretty(&summary)?);
+    crate::outln!("{}", serde_json::to_string_pretty(&summary)?)?;
     Ok(out)
 }

@@ -527,6 +527,24 @@ impl Slave {
         self.variables.iter().find(|v| v.name == name)
     }
 
+    /// The current value of the variable `name` as a number (a Real, an integer, or a Boolean as
+    /// 0/1); None if the FMU has no such variable or refuses to give it.
+    pub fn real_value(&mut self, name: &str) -> Option<f64> {
+        let var = self.variable(name)?;
+        let group = Group {
+            access: var.access,
+            vrs: vec![var.vr],
+            slots: vec![0],
+        };
+        let mut value = [0.0];
+        match &mut self.instance {
+            Instance::V2(i) => i.read(std::slice::from_ref(&group), &mut value),
+            Instance::V3(i) => i.read(std::slice::from_ref(&group), &mut value),
+        }
+        .ok()?;
+        Some(value[0])
+    }
+
     /// Reads every output into `values` (integers as numbers, Booleans as 0/1), one call per C
     /// type.
     pub fn read_outputs(&mut self, values: &mut [f64]) -> Result<()> {

@@ -1,13 +1,14 @@
-//! `orchestrator`: run, compare, sweep, info, monitor, bench. Argument parsing only; see the library.
+//! `orchestrator`: run, compare, sweep, info, monitor, dashboard, bench. Argument parsing only; see the library.
 
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use orchestrator::app::{self, ControllerMode, Network};
 use orchestrator::{outln, stdout};
+use orchestrator::dashboard::Beside;
 use std::path::PathBuf;
+use std::process::ExitCode;
 use vsj_protocol::PolicyKind;
 use vsj_zenoh::ZenohArgs;
-use std::process::ExitCode;
 
 #[derive(Parser)]
 #[command(
@@ -53,6 +54,8 @@ struct RunArgs {
     on_failure: Option<orchestrator::scenario::OnFailure>,
     #[command(flatten)]
     net: Net,
+    #[command(flatten)]
+    dashboard: orchestrator::dashboard::Flags,
 }
 
 #[derive(Subcommand)]
@@ -65,10 +68,14 @@ enum Command {
         #[arg(long)]
         policy: Option<PolicyKind>,
     },
-    /// Run fixed stiffness against soft-grasp and write them side by side
+    /// Run several policies on one scenario (default: fixed stiffness against soft-grasp) and write
+    /// them side by side
     Compare {
         #[command(flatten)]
         args: RunArgs,
+        /// the policies, comma-separated, in the order they run
+        #[arg(long, value_delimiter = ',', default_value = "fixed,soft-grasp")]
+        policies: Vec<PolicyKind>,
     },
     /// Measure the performance figures and write docs/performance.md
     Bench {
@@ -125,6 +132,14 @@ enum Command {
         #[arg(long)]
         count: Option<u64>,
     },
+    /// Serve the live dashboard in the browser (runs vsj-dashboard with these arguments; see
+    /// `orchestrator dashboard --help`)
+    #[command(disable_help_flag = true)]
+    Dashboard {
+        /// vsj-dashboard's arguments: --http ADDR, --listen/--connect EP, --zenoh-config FILE, ...
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<std::ffi::OsString>,
+    },
 }
 
 fn mode(m: Mode) -> ControllerMode {
@@ -139,6 +154,7 @@ fn network(n: Net) -> Network {
     Network {
         run: n.run,
         zenoh: n.zenoh,
+        dashboard: None,
     }
 }
 
@@ -162,27 +178,32 @@ fn main() -> ExitCode {
 fn run() -> Result<()> {
     match Cli::parse().command {
         Command::Run { args, policy } => {
+            let beside = Beside::start(&args.dashboard, !matches!(args.controller, Mode::None))?;
             let out = app::run(
                 &args.scenario,
                 mode(args.controller),
                 policy,
                 args.on_failure,
-                &network(args.net),
+                &beside.feed(network(args.net)),
                 args.out.as_deref(),
                 !args.no_plots,
-            )?;
-            eprintln!("results in {}", out.display());
+            );
+            beside.hold(out.as_ref().err());
+            eprintln!("results in {}", out?.display());
         }
-        Command::Compare { args } => {
+        Command::Compare { args, policies } => {
+            let beside = Beside::start(&args.dashboard, !matches!(args.controller, Mode::None))?;
             let out = app::compare(
                 &args.scenario,
+                &policies,
                 mode(args.controller),
                 args.on_failure,
-                &network(args.net),
+                &beside.feed(network(args.net)),
                 args.out.as_deref(),
                 !args.no_plots,
-            )?;
-            eprintln!("results in {}", out.display());
+            );
+            beside.hold(out.as_ref().err());
+            eprintln!("results in {}", out?.display());
         }
         Command::Bench {
             scenario,
@@ -224,6 +245,7 @@ fn run() -> Result<()> {
                 net: Network {
                     run: String::new(),
                     zenoh,
+                    dashboard: None,
                 },
                 out: out.clone(),
                 show_progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
@@ -245,6 +267,7 @@ fn run() -> Result<()> {
             &orchestrator::fmu::describe(&fmu)?,
         ))?,
         Command::Monitor { net, count } => orchestrator::monitor::run(&network(net), count)?,
+        Command::Dashboard { args } => orchestrator::dashboard::exec(&args)?,
     }
     Ok(())
 }
