@@ -24,13 +24,16 @@ each controller output; the last row, at the stop time, has empty command cells,
 
 import argparse
 import csv
+from ctypes import byref
 import pathlib
 import shutil
 import sys
 import tomllib
 
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
+from fmpy.logging import addLoggerProxy
+from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from simulate_with_fmpy import set_start_values  # noqa: E402  (the same start-value handling as the plant alone)
@@ -78,7 +81,8 @@ def toml_text(table, prefix=""):
 class Slave:
     """One FMU under fmpy's low-level API, with its variables by name."""
 
-    def __init__(self, path, name):
+    def __init__(self, path, name, log=None):
+        """`log`: a list that receives every log message of the FMU as (status, category, message)."""
         self.md = read_model_description(path)
         self.vars = {v.name: v for v in self.md.modelVariables}
         self.unzipdir = extract(path)
@@ -86,6 +90,22 @@ class Slave:
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
         self.outputs = [v for v in self.md.modelVariables if v.causality == "output"]
         self.inputs = [v for v in self.md.modelVariables if v.causality == "input"]
+        self.log = [] if log is None else log
+        self.callbacks = fmi2CallbackFunctions()
+        # the callbacks are kept on self: ctypes must not collect them while the FMU may call them
+        self.callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
+        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        # the FMU's logger is variadic ("%s", message): fmpy's native proxy formats it before calling Python
+        addLoggerProxy(byref(self.callbacks))
+
+    def _logger(self, _env, instance, status, category, message):
+        text = message.decode("utf-8", "replace")
+        self.log.append((status, category.decode("utf-8", "replace"), text))
+        print(f"[{instance.decode('utf-8', 'replace')}] {text}", file=sys.stderr)
+
+    def instantiate(self):
+        self.fmu.instantiate(callbacks=self.callbacks)
 
     def read(self, variables):
         """The values of `variables`, in order; Booleans as 0.0/1.0."""
@@ -114,6 +134,17 @@ class Slave:
         shutil.rmtree(self.unzipdir, ignore_errors=True)
 
 
+def configure(controller, scenario, policy, transport, zenoh):
+    """Sets the controller FMU's parameters: the policy and its settings, the step, the transport."""
+    settings = scenario.get("controller", {}).get("settings", {})
+    controller.set_strings({"transport": transport, "policy": policy, "settings": toml_text(settings)})
+    controller.fmu.setReal([controller.vars["step"].valueReference], [float(scenario["experiment"]["step"])])
+    if transport == "zenoh":
+        controller.set_strings({"zenoh.endpoint": zenoh["endpoint"], "zenoh.run": zenoh["run"],
+                                "zenoh.encoding": zenoh["encoding"]})
+        controller.fmu.setInteger([controller.vars["zenoh.timeout_ms"].valueReference], [zenoh["timeout_ms"]])
+
+
 def simulate(plant_path, controller_path, scenario, policy, transport, zenoh):
     """Runs the closed loop; returns (column names, rows), rows with None for the empty command cells."""
     experiment = scenario["experiment"]
@@ -129,16 +160,10 @@ def simulate(plant_path, controller_path, scenario, policy, transport, zenoh):
     plant_index = {v.name: i for i, v in enumerate(plant.outputs)}
     rows = []
     try:
-        plant.fmu.instantiate()
-        controller.fmu.instantiate()
+        plant.instantiate()
+        controller.instantiate()
         set_start_values(plant.fmu, plant.vars, scenario.get("parameters", {}))
-        settings = scenario.get("controller", {}).get("settings", {})
-        controller.set_strings({"transport": transport, "policy": policy, "settings": toml_text(settings)})
-        controller.fmu.setReal([controller.vars["step"].valueReference], [step])
-        if transport == "zenoh":
-            controller.set_strings({"zenoh.endpoint": zenoh["endpoint"], "zenoh.run": zenoh["run"],
-                                    "zenoh.encoding": zenoh["encoding"]})
-            controller.fmu.setInteger([controller.vars["zenoh.timeout_ms"].valueReference], [zenoh["timeout_ms"]])
+        configure(controller, scenario, policy, transport, zenoh)
         for fmu in (plant.fmu, controller.fmu):
             fmu.setupExperiment(startTime=start, stopTime=stop)
             fmu.enterInitializationMode()
