@@ -1,7 +1,10 @@
 //! Build tasks. `cargo xtask fmu` builds the plant and controller libraries in release mode and
 //! packages `target/fmu/vsj_space_manipulator.fmu` and `target/fmu/vsj_controller.fmu`;
 //! `cargo xtask test-fmus` builds and packages the test FMUs of `tests/fmus` (other models than our
-//! plant, FMI 2.0 and 3.0) as `target/fmu/tests/*.fmu`.
+//! plant, FMI 2.0 and 3.0) as `target/fmu/tests/*.fmu`; `cargo xtask ssp` writes `ssp/vsj_system.ssp`
+//! (SSP 1.0: both FMUs connected, the paper scenario's parameters) from the FMUs `fmu` packaged.
+
+mod ssp;
 
 use anyhow::{bail, Context, Result};
 use std::io::Write;
@@ -196,12 +199,16 @@ fn main() -> Result<()> {
             }
             Ok(())
         }
+        "ssp" => {
+            println!("{}", ssp::archive(&workspace_root())?.display());
+            Ok(())
+        }
         "test-fmus" => {
             for fmu in test_fmus(&workspace_root())? {
                 println!("{}", fmu.display());
             }
             Ok(())
         }
-        _ => bail!("usage: cargo xtask fmu | cargo xtask test-fmus"),
+        _ => bail!("usage: cargo xtask fmu | cargo xtask ssp | cargo xtask test-fmus"),
     }
 }
