@@ -40,8 +40,8 @@ impl Drop for ZenohLink {
 pub enum Runtime {
     /// the policy, stepped here
     Embedded(Box<dyn Policy + Send>),
-    /// a controller on Zenoh
-    Zenoh(ZenohLink),
+    /// a controller on Zenoh (boxed: a session is large)
+    Zenoh(Box<ZenohLink>),
 }
 
 /// The wire reply of a policy's command, as controller-svc sends it.
@@ -84,11 +84,11 @@ pub fn zenoh(params: &ZenohParams) -> Result<Runtime, String> {
         params.wait,
     );
     match controller {
-        Ok(controller) => Ok(Runtime::Zenoh(ZenohLink {
+        Ok(controller) => Ok(Runtime::Zenoh(Box::new(ZenohLink {
             controller: Some(controller),
             session,
             run: params.run.clone(),
-        })),
+        }))),
         Err(e) => {
             let _ = session.close().wait();
             Err(format!(
