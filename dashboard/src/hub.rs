@@ -21,6 +21,7 @@ struct Client {
 /// Counters of the clients.
 #[derive(Clone, Copy, Debug, Default, Serialize)]
 pub struct ClientCounters {
+    /// browsers connected now
     pub connected: usize,
     /// connections accepted since start-up
     pub accepted: u64,
@@ -68,6 +69,7 @@ impl Hub {
         Some((self.next_id, rx))
     }
 
+    /// Forgets client `id` (its connection ended).
     pub fn leave(&mut self, id: u64) {
         self.clients.retain(|c| c.id != id);
     }
@@ -112,6 +114,7 @@ impl Hub {
         self.send_where(message, |_| true);
     }
 
+    /// The clients' counters now.
     pub fn counters(&self) -> ClientCounters {
         ClientCounters {
             connected: self.clients.len(),

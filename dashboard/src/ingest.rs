@@ -32,14 +32,18 @@ fn micros(t: SystemTime) -> u64 {
 /// The store and the clients, behind one lock, so that a client's snapshot and its registration
 /// for the updates that follow it are one step.
 pub struct Shared {
+    /// every run's samples
     pub store: Store,
+    /// the connected browsers
     pub hub: Hub,
 }
 
 /// The state of the Zenoh session's links, refreshed by [`watch_links`].
 #[derive(Debug, Default)]
 pub struct LinkState {
+    /// Zenoh peers connected now
     pub peers: AtomicUsize,
+    /// Zenoh routers connected now
     pub routers: AtomicUsize,
     /// times the session went from connected to no connection
     pub losses: AtomicU64,
@@ -48,6 +52,7 @@ pub struct LinkState {
 }
 
 impl LinkState {
+    /// Whether the session has a link to any peer or router.
     pub fn connected(&self) -> bool {
         self.peers.load(Ordering::Relaxed) + self.routers.load(Ordering::Relaxed) > 0
     }

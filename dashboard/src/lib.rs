@@ -10,6 +10,8 @@
 //! every hand-off is bounded and non-blocking ([`ingest`], [`hub`]). It is a crate of its own so
 //! that the orchestrator does not pull in the web stack; `orchestrator dashboard` runs this binary.
 
+#![deny(missing_docs)]
+
 pub mod hub;
 pub mod ingest;
 pub mod store;
@@ -36,6 +38,7 @@ pub struct Options {
     pub zenoh: vsj_zenoh::ZenohArgs,
     /// what the store keeps
     pub limits: store::Limits,
+    /// browsers served at once; one more is refused
     pub max_clients: usize,
     /// messages queued per browser before it is dropped as too slow
     pub client_queue: usize,

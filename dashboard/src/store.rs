@@ -49,9 +49,13 @@ const ATTACH_US: u64 = 2_000_000;
 /// The publication a payload came on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Topic {
+    /// `vsj/{run}/telemetry`
     Telemetry,
+    /// `vsj/{run}/stiffness`
     Stiffness,
+    /// `vsj/{run}/optimizer`
     Optimizer,
+    /// `vsj/{run}/orchestrator/case`
     Case,
 }
 
@@ -73,8 +77,11 @@ impl Topic {
 /// One payload as it arrived.
 #[derive(Clone, Debug)]
 pub struct Incoming {
+    /// the Zenoh key it came on
     pub key: String,
+    /// its bytes, as published
     pub payload: Vec<u8>,
+    /// the encoding it is decoded with
     pub encoding: Encoding,
     /// the publisher's Zenoh timestamp, if it set one, µs since the Unix epoch
     pub published_us: Option<u64>,
@@ -85,12 +92,19 @@ pub struct Incoming {
 /// A telemetry sample as the page gets it.
 #[derive(Clone, Debug, Serialize)]
 pub struct TelemetryRow {
+    /// the step's sequence number
     pub seq: u64,
+    /// the step's time, s
     pub t: f64,
+    /// the plant state the controller received
     pub state: PlantState,
+    /// the controller's reply
     pub command: StepReply,
+    /// refused requests of the run so far
     pub refusals: u64,
+    /// when the dashboard received it, µs since the Unix epoch
     pub received_us: u64,
+    /// the publisher's Zenoh timestamp, if it set one, µs since the Unix epoch
     #[serde(skip_serializing_if = "Option::is_none")]
     pub published_us: Option<u64>,
 }
@@ -98,18 +112,25 @@ pub struct TelemetryRow {
 /// A stiffness sample as the page gets it.
 #[derive(Clone, Debug, Serialize)]
 pub struct StiffnessRow {
+    /// the step's sequence number
     pub seq: u64,
+    /// the step's time, s
     pub t: f64,
+    /// the stiffness the plant has, N m/rad per joint
     pub k_actual: Vec<f64>,
+    /// the stiffness the controller wants, N m/rad per joint
     pub k_desired: Vec<f64>,
+    /// when the dashboard received it, µs since the Unix epoch
     pub received_us: u64,
 }
 
 /// An optimiser sample as the page gets it.
 #[derive(Clone, Debug, Serialize)]
 pub struct OptimizerRow {
+    /// the sample as published
     #[serde(flatten)]
     pub sample: OptimizerSample,
+    /// when the dashboard received it, µs since the Unix epoch
     pub received_us: u64,
 }
 
@@ -167,8 +188,13 @@ impl<T> Series<T> {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum CaseMetrics {
+    /// the SPEC §5 metrics by name
     Computed(BTreeMap<&'static str, f64>),
-    Missing { missing: String },
+    /// why they cannot be computed
+    Missing {
+        /// the reason
+        missing: String,
+    },
 }
 
 /// One case of a run.
@@ -220,6 +246,7 @@ impl Case {
         self.start.as_ref().or(self.end.as_ref())
     }
 
+    /// The case's name, once an announcement of it arrived.
     pub fn name(&self) -> Option<&str> {
         self.description().map(|a| a.case.as_str())
     }
@@ -327,8 +354,11 @@ impl Case {
 /// Bad samples of a run, by reason.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct BadSamples {
+    /// bad samples of the run
     pub total: u64,
+    /// the count per reason (the wire error code)
     pub by_reason: BTreeMap<&'static str, u64>,
+    /// the last one's message
     pub last: Option<String>,
 }
 
@@ -343,6 +373,7 @@ impl BadSamples {
 /// One run id.
 #[derive(Debug)]
 pub struct Run {
+    /// the run id ({run} of vsj/{run}/...)
     pub id: String,
     cases: Vec<Case>,
     first_us: u64,
@@ -504,13 +535,16 @@ pub struct Counters {
 pub struct Store {
     limits: Limits,
     runs: BTreeMap<String, Run>,
+    /// what was received, dropped and refused
     pub counters: Counters,
 }
 
 /// A change to send to the clients watching `run`: the JSON text of one message.
 #[derive(Clone, Debug)]
 pub struct Update {
+    /// the run id
     pub run: String,
+    /// the JSON text of the message
     pub message: Arc<str>,
 }
 
@@ -534,6 +568,7 @@ enum Parsed {
 }
 
 impl Store {
+    /// An empty store that keeps what `limits` allows.
     pub fn new(limits: Limits) -> Self {
         Self {
             limits,
@@ -541,14 +576,17 @@ impl Store {
         }
     }
 
+    /// What the store keeps.
     pub fn limits(&self) -> Limits {
         self.limits
     }
 
+    /// The run `id`, if a sample of it arrived.
     pub fn run(&self, id: &str) -> Option<&Run> {
         self.runs.get(id)
     }
 
+    /// How many runs the store holds.
     pub fn run_count(&self) -> usize {
         self.runs.len()
     }

@@ -34,7 +34,9 @@ pub const STATUS_PERIOD: Duration = Duration::from_millis(250);
 
 /// What the handlers share.
 pub struct App {
+    /// the store and the clients, behind one lock
     pub shared: Arc<Mutex<Shared>>,
+    /// the Zenoh session's links
     pub links: Arc<LinkState>,
     /// `Host` values accepted; None accepts any (remote access allowed)
     pub allowed_hosts: Option<Vec<String>>,
