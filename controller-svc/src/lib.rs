@@ -21,6 +21,7 @@
 pub mod absmc;
 pub mod bench_cli;
 pub mod policy;
+pub mod prediction;
 pub mod rollout;
 pub mod service;
 pub mod simulation;

@@ -19,6 +19,7 @@ use vsj_dynamics::{ParamError, Params, StiffnessMap, StiffnessMode};
 use vsj_protocol::{PlantState, StateError};
 
 use crate::absmc::{Absmc, AbsmcConfig, AbsmcError};
+use crate::prediction::DelayPredictor;
 use crate::rollout::{RolloutConfig, RolloutError, RolloutTail, StiffnessRollout};
 
 /// Optimiser statistics of one control step: the wire type itself (SPEC.md §3 `OptimizerStats`),
@@ -110,6 +111,9 @@ pub enum ConfigError {
         /// What it must be.
         requirement: &'static str,
     },
+    /// A command delay to compensate in motor mode, where the stiffness follows the motor.
+    #[error("command_delay_steps = {0} applies in direct mode only (mode = \"direct\")")]
+    DelayInMotorMode(u32),
     /// The hold stiffness lies outside the mechanism's range.
     #[error("hold stiffness {value} N m/rad lies outside [k_min, k_max] = [{k_min}, {k_max}]")]
     HoldStiffness {
@@ -231,6 +235,11 @@ pub struct SoftGraspConfig {
     /// pushing; the arm then swings further, and in the paper's scenario the base-rate peak-to-peak was only
     /// 4-7 % below fixed stiffness, against 43-45 % when the optimisation starts as the contact ends.
     pub optimize_during_contact: bool,
+    /// The command delay, in control steps, that the policy compensates: it rolls its model forward over the
+    /// stiffness commands it sent and the plant has not applied yet, and chooses for the state its command will
+    /// meet ([`crate::prediction`]). 0 (the default) takes each command to apply at once. Direct mode only;
+    /// `switching` reads it too (it then applies the law to the predicted state).
+    pub command_delay_steps: u32,
 }
 
 impl Default for SoftGraspConfig {
@@ -248,6 +257,7 @@ impl Default for SoftGraspConfig {
             motor_limits: MotorLimits::default(),
             model: Params::default(),
             optimize_during_contact: false,
+            command_delay_steps: 0,
         }
     }
 }
@@ -465,6 +475,7 @@ pub struct SoftGrasp {
     actuation: Actuation,
     rollout: StiffnessRollout,
     solver: Cdeoloc,
+    predictor: DelayPredictor,
 }
 
 impl SoftGrasp {
@@ -474,6 +485,7 @@ impl SoftGrasp {
             Actuation::new(config.mode, &config.model, config.pd.clone(), &config.absmc)?;
         actuation.check_hold_stiffness(config.hold_stiffness)?;
         config.motor_limits.validate()?;
+        check_delay(&config)?;
         let mut rollout_config = config.rollout.clone();
         if config.mode == StiffnessMode::Motor {
             // The adjustment motor cannot switch at the joints' oscillation rate (RolloutTail::Switching).
@@ -482,11 +494,13 @@ impl SoftGrasp {
         let rollout = StiffnessRollout::new(&config.model, rollout_config)?;
         let bounds = direct_bounds(&actuation.map, actuation.n())?;
         let solver = Cdeoloc::new(config.optimizer.clone(), &bounds)?;
+        let predictor = DelayPredictor::new(config.command_delay_steps);
         Ok(Self {
             config,
             actuation,
             rollout,
             solver,
+            predictor,
         })
     }
 
@@ -533,6 +547,7 @@ fn direct_bounds(map: &StiffnessMap, n: usize) -> Result<Bounds, cdeoloc::Error>
 impl Policy for SoftGrasp {
     fn reset(&mut self) {
         self.actuation.reset();
+        self.predictor.reset();
         // A fresh solver (same seed): the next solve re-initialises by opposition-based learning. Both the
         // settings and the box were accepted at construction, so this cannot fail.
         let fresh = direct_bounds(&self.actuation.map, self.actuation.n())
@@ -556,6 +571,7 @@ impl Policy for SoftGrasp {
         let (k_desired, stats) = if optimize {
             let bounds = self.search_bounds(measured)?;
             self.rollout.set_state(measured)?;
+            self.predictor.predict(&mut self.rollout, dt);
             let started = Instant::now();
             let rollout = &self.rollout;
             let solution = self.solver.solve(&|k: &[f64]| rollout.cost(k), &bounds);
@@ -571,6 +587,7 @@ impl Policy for SoftGrasp {
             (vec![self.config.hold_stiffness; n], None)
         };
         let (tau_r, k_cmd, theta_r_desired) = self.actuation.stiffness(dt, &k_desired, measured)?;
+        self.predictor.sent(&k_cmd);
         Ok(Command {
             tau_d,
             brake,
@@ -581,6 +598,14 @@ impl Policy for SoftGrasp {
             stats,
         })
     }
+}
+
+/// Refuses a command delay to compensate in motor mode.
+pub(crate) fn check_delay(config: &SoftGraspConfig) -> Result<(), ConfigError> {
+    if config.mode == StiffnessMode::Motor && config.command_delay_steps > 0 {
+        return Err(ConfigError::DelayInMotorMode(config.command_delay_steps));
+    }
+    Ok(())
 }
 
 /// Largest displacement in the + direction within `horizon` (s) from rate `v0` (rad/s) under `|thdd| <= accel`

@@ -284,6 +284,52 @@ impl StiffnessRollout {
         Ok(())
     }
 
+    /// Advances the start state by `dt` (s) with stiffness `k` (N m/rad, clamped to the mechanism's
+    /// range) held and the brakes on, in RK4 steps no longer than the rollout's own: the state that a
+    /// command sent now meets when the commands already sent are applied first (a predictor on the
+    /// controller's model, for a known command delay). A step that produces NaN keeps the state.
+    pub fn advance(&mut self, k: &[f64], dt: f64) {
+        if k.len() != self.model.n() || !(dt.is_finite() && dt > 0.0) {
+            return;
+        }
+        let mut s = Scratch::new(&self.model);
+        let map = &self.model.stiffness_map;
+        for (kd, &ki) in s.drive.k_direct.iter_mut().zip(k) {
+            *kd = map.clamp(ki);
+        }
+        s.y.copy_from_slice(&self.start);
+        let h_max = self.config.horizon_s / f64::from(self.config.substeps);
+        let steps = (dt / h_max).ceil().max(1.0) as u32;
+        let h = dt / f64::from(steps);
+        for step in 0..steps {
+            let mut system = HeldDrive {
+                model: &self.model,
+                ws: &mut s.ws,
+                drive: &s.drive,
+            };
+            s.rk4.step(&mut system, f64::from(step) * h, &mut s.y, h);
+        }
+        if s.y.iter().all(|v| v.is_finite()) {
+            self.start.copy_from_slice(&s.y);
+        }
+    }
+
+    /// The switching law's stiffness at the start state: `k_max` for a joint whose spring is
+    /// loading (deflection x rate > 0), `k_min` otherwise.
+    pub fn switching_law(&self) -> Vec<f64> {
+        let lay = self.model.layout;
+        let map = &self.model.stiffness_map;
+        (0..lay.n)
+            .map(|i| {
+                if self.model.deflection(&self.start, i) * self.start[lay.qd(i)] > 0.0 {
+                    map.k_max()
+                } else {
+                    map.k_min()
+                }
+            })
+            .collect()
+    }
+
     /// Eq. (30) of the rollout with joint stiffness `k` (N m/rad, one per joint; clamped to the mechanism's
     /// range) held over the horizon. A rollout that produces NaN or infinity, or a candidate with NaN, costs
     /// `+inf`, so it never wins.

@@ -16,13 +16,19 @@
 
 use vsj_protocol::{PlantState, StateError};
 
-use crate::policy::{Actuation, Command, ConfigError, Policy, PolicyError, SoftGraspConfig};
+use crate::policy::{
+    check_delay, Actuation, Command, ConfigError, Policy, PolicyError, SoftGraspConfig,
+};
+use crate::prediction::DelayPredictor;
+use crate::rollout::StiffnessRollout;
 
 /// The switching-law policy.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct SwitchingLaw {
     config: SoftGraspConfig,
     actuation: Actuation,
+    /// with `command_delay_steps > 0`: the model that predicts the state the command will meet
+    predicted: Option<(StiffnessRollout, DelayPredictor)>,
 }
 
 impl SwitchingLaw {
@@ -31,7 +37,20 @@ impl SwitchingLaw {
         let actuation =
             Actuation::new(config.mode, &config.model, config.pd.clone(), &config.absmc)?;
         actuation.check_hold_stiffness(config.hold_stiffness)?;
-        Ok(Self { config, actuation })
+        check_delay(&config)?;
+        let predicted = if config.command_delay_steps > 0 {
+            Some((
+                StiffnessRollout::new(&config.model, config.rollout.clone())?,
+                DelayPredictor::new(config.command_delay_steps),
+            ))
+        } else {
+            None
+        };
+        Ok(Self {
+            config,
+            actuation,
+            predicted,
+        })
     }
 
     /// The law's stiffness for each joint from `measured` (N m/rad).
@@ -55,6 +74,9 @@ impl SwitchingLaw {
 impl Policy for SwitchingLaw {
     fn reset(&mut self) {
         self.actuation.reset();
+        if let Some((_, predictor)) = &mut self.predicted {
+            predictor.reset();
+        }
     }
 
     fn step(
@@ -71,11 +93,21 @@ impl Policy for SwitchingLaw {
         let (tau_d, brake) = self.actuation.main_motors(contact, measured);
         let active = self.actuation.braked && (self.config.optimize_during_contact || !contact);
         let k_desired = if active {
-            self.law(measured)
+            match &mut self.predicted {
+                Some((model, predictor)) => {
+                    model.set_state(measured)?;
+                    predictor.predict(model, dt);
+                    model.switching_law()
+                }
+                None => self.law(measured),
+            }
         } else {
             vec![self.config.hold_stiffness; self.actuation.n()]
         };
         let (tau_r, k_cmd, theta_r_desired) = self.actuation.stiffness(dt, &k_desired, measured)?;
+        if let Some((_, predictor)) = &mut self.predicted {
+            predictor.sent(&k_cmd);
+        }
         Ok(Command {
             tau_d,
             brake,

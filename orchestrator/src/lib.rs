@@ -24,6 +24,7 @@ pub mod monitor;
 pub mod plots;
 pub mod process;
 pub mod record;
+pub mod results;
 pub mod shard;
 /// Scenario files live in their own crate, so that other tools (and the fuzzer) can parse them.
 pub use vsj_scenario as scenario;

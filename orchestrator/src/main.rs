@@ -170,6 +170,20 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Regenerate docs/results.md whole, and the README's headline block, from the experiments and
+    /// the held-out benchmark of a results spec (the benchmark resumes its finished runs)
+    Results {
+        /// the results spec (TOML)
+        #[arg(default_value = "docs/results.toml")]
+        spec: PathBuf,
+        /// concurrent cases and benchmark workers (default: the number of cores)
+        #[arg(long)]
+        workers: Option<usize>,
+        /// run only the first N benchmark scenarios, into a directory of their own (a check; the
+        /// page says so)
+        #[arg(long)]
+        benchmark_limit: Option<usize>,
+    },
     /// Show an FMU's model description: FMI version, interfaces, capabilities, variables
     Info { fmu: PathBuf },
     /// Print a line per stiffness sample of a run
@@ -348,6 +362,7 @@ fn run(cli: Cli) -> Result<()> {
                     dashboard: None,
                 },
                 show_progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+                base_set: toml::Table::new(),
             };
             let outcome = benchmark::run(&suite, &options)?;
             let s = &outcome.speed;
@@ -388,6 +403,25 @@ fn run(cli: Cli) -> Result<()> {
                 serde_json::to_string_pretty(&merged.summary["policies"])?
             )?;
             eprintln!("{} runs merged into {}", merged.runs, out.display());
+        }
+        Command::Results {
+            spec,
+            workers,
+            benchmark_limit,
+        } => {
+            let command: Vec<String> = std::env::args()
+                .skip(1)
+                .map(|a| a.to_string())
+                .collect();
+            let options = orchestrator::results::ResultsOptions {
+                workers: workers.unwrap_or_else(|| {
+                    std::thread::available_parallelism().map_or(2, |n| n.get())
+                }),
+                benchmark_limit,
+                command: format!("orchestrator {}", command.join(" ")),
+            };
+            let page = orchestrator::results::run(&spec, &options)?;
+            eprintln!("wrote {}", page.display());
         }
         Command::Info { fmu } => stdout::write(&orchestrator::info::render(
             &orchestrator::fmu::describe(&fmu)?,

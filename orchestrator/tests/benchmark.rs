@@ -176,7 +176,9 @@ fn held_out_seeds_are_disjoint_from_the_tuning_seeds() {
     assert!(file.mismatch.enabled && file.mismatch.spread == 0.2);
     assert!(file.sensing.enabled && file.sensing.table.contains_key("noise"));
     assert!(file.report.resamples >= 2000);
-    // Every physical parameter of the FMU (base.*, link[i].*, joint[i].*, vsj.*) is mismatched.
+    // Every physical parameter of the FMU (base.*, link[i].*, joint[i].*, vsj.*) is mismatched, but
+    // the command ranges both sides know exactly: the stiffness stops and the adjustment motor's input
+    // saturation (see the suite file).
     let described =
         orchestrator::fmu::describe(&root().join("target/fmu/vsj_space_manipulator.fmu")).unwrap();
     let physical: Vec<&str> = described
@@ -188,6 +190,8 @@ fn held_out_seeds_are_disjoint_from_the_tuning_seeds() {
             ["base.", "link[", "joint[", "vsj."]
                 .iter()
                 .any(|p| n.starts_with(p))
+                && !n.ends_with(".tau_r_max")
+                && !["vsj.k_min", "vsj.k_max"].contains(n)
         })
         .collect();
     assert!(physical.len() >= 20);
@@ -648,4 +652,20 @@ fn merged_shards_equal_the_unsharded_study_byte_for_byte() {
         );
     }
     std::fs::remove_dir_all(dir).unwrap();
+}
+
+/// The shipped suite's draws leave every controller model valid: a mismatched stiffness stop once
+/// made half the suite's runs fail at the controller's set-up (its model's k range no longer held
+/// the plant's initial stiffness).
+#[test]
+fn every_shipped_scenario_gives_the_controller_a_valid_model() {
+    let suite =
+        orchestrator::benchmark::suite::Suite::load(&root().join("benchmarks/held-out.toml"))
+            .unwrap();
+    assert_eq!(suite.len(), 200);
+    for i in 0..suite.len() {
+        let case = suite.case(i).unwrap();
+        orchestrator::controller_settings::for_run(&case.scenario, &BTreeMap::new())
+            .unwrap_or_else(|e| panic!("scenario {i}: {e:#}"));
+    }
 }

@@ -21,12 +21,15 @@ pub enum NameError {
 }
 
 /// The physical parameters (masses, inertias, lengths, motors, stiffness map): the names that start
-/// with `base.`, `link[`, `joint[` or `vsj.`. The others set the scenario (impact, initial state),
-/// the mode or the integrator.
+/// with `base.`, `link[`, `joint[` or `vsj.`, but for the adjustment motor's torque limit
+/// `joint[i].tau_r_max` (a saturation the FMU applies to its input, not part of the dynamics a
+/// controller's model predicts; off by default). The others set the scenario (impact, initial
+/// state), the mode or the integrator.
 pub fn is_physical(name: &str) -> bool {
     ["base.", "link[", "joint[", "vsj."]
         .iter()
         .any(|prefix| name.starts_with(prefix))
+        && !name.ends_with(".tau_r_max")
 }
 
 /// `prefix[i].rest` with a 1-based `i` within `1..=n`, as `(i - 1, rest)`.

@@ -161,8 +161,9 @@ impl Metrics {
     }
 }
 
-/// One of SPEC.md §5's metrics.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+/// One of SPEC.md §5's metrics. Its serde name is [`Metric::name`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Metric {
     /// max |omega0| for t >= t0, rad/s
     PeakBaseRate,
@@ -259,6 +260,15 @@ pub fn impact_window(time: &[f64], contact: &[f64]) -> (f64, f64) {
 mod tests {
     use super::*;
     use std::f64::consts::PI;
+
+    #[test]
+    fn serde_names_are_the_metric_names() {
+        for m in Metric::ALL {
+            let json = serde_json::to_value(m).unwrap();
+            assert_eq!(json, serde_json::json!(m.name()));
+            assert_eq!(serde_json::from_value::<Metric>(json).unwrap(), m);
+        }
+    }
 
     fn grid(n: usize, dt: f64) -> Vec<f64> {
         (0..=n).map(|j| j as f64 * dt).collect()

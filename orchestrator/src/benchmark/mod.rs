@@ -52,6 +52,9 @@ pub struct BenchmarkOptions {
     pub net: Network,
     /// a progress bar on stderr (else a line per finished run)
     pub show_progress: bool,
+    /// a table merged into the suite's base scenario before the draws (`orchestrator results`'
+    /// variants of a suite; empty: the base as it is)
+    pub base_set: toml::Table,
 }
 
 /// What one invocation did.
@@ -208,7 +211,8 @@ fn check_fmu_names(suite: &Suite, case: &Case) -> Result<()> {
 /// command line can get wrong is refused before the first run.
 pub fn run(suite_path: &Path, options: &BenchmarkOptions) -> Result<Outcome> {
     let started = Instant::now();
-    let suite = Suite::load(suite_path)?;
+    let mut suite = Suite::load(suite_path)?;
+    suite.merge_into_base(&options.base_set);
     check_policies(&options.policies)?;
     let scenarios = match options.limit {
         Some(0) => bail!("--limit 0: nothing to run"),
@@ -404,10 +408,23 @@ pub fn run(suite_path: &Path, options: &BenchmarkOptions) -> Result<Outcome> {
             l.split_whitespace().take(3).map(|x| x.parse::<f64>().ok()).collect::<Option<Vec<f64>>>()
         }),
     });
-    write_atomic(
-        &options.out.join("speed.json"),
-        (serde_json::to_string_pretty(&speed)? + "\n").as_bytes(),
-    )?;
+    // A rerun that runs nothing keeps the figures of the invocation that ran the study.
+    let speed_path = options.out.join("speed.json");
+    let kept = (ran == 0)
+        .then(|| std::fs::read_to_string(&speed_path).ok())
+        .flatten()
+        .and_then(|text| serde_json::from_str::<serde_json::Value>(&text).ok())
+        .filter(|previous| previous["runs"].as_u64().is_some_and(|n| n > 0));
+    let speed = match kept {
+        Some(previous) => previous,
+        None => {
+            write_atomic(
+                &speed_path,
+                (serde_json::to_string_pretty(&speed)? + "\n").as_bytes(),
+            )?;
+            speed
+        }
+    };
     if INTERRUPTED.load(Ordering::SeqCst) {
         bail!(
             "interrupted: {recorded} of {} runs are recorded in {}; rerun the same command to resume",

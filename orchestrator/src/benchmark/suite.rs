@@ -306,6 +306,12 @@ impl Suite {
         (set, mismatched)
     }
 
+    /// Merges `set` into the base scenario (tables recursively, other values replaced): a variant
+    /// of the suite, whose manifest then differs from the suite's own.
+    pub fn merge_into_base(&mut self, set: &toml::Table) {
+        crate::results::experiments::merge(&mut self.base, set);
+    }
+
     /// Scenario `index`: the base with its draws applied.
     pub fn case(&self, index: usize) -> Result<Case> {
         let seed = self.file.suite.seed + index as u64;

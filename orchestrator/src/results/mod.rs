@@ -1,0 +1,442 @@
+//! `orchestrator results`: regenerates `docs/results.md` whole, and the README's headline block,
+//! from what it measures now. Nothing on the page is typed by hand: the prose lives in a template
+//! (`docs/results.md.in`) whose placeholders ([`template`]) are filled from
+//!
+//! - the spec's experiments ([`spec`], `docs/results.toml`): a scenario, a list of policies and a
+//!   table merged into the scenario, each case run through the FMU and a spawned controller
+//!   ([`experiments`]);
+//! - the held-out benchmark (`orchestrator benchmark`, resumed when its directory already holds
+//!   finished runs);
+//! - the tables built from them ([`tables`]).
+//!
+//! The page says, at its top, the command that wrote it.
+
+pub mod experiments;
+pub mod spec;
+pub mod tables;
+pub mod template;
+
+use crate::app::Network;
+use crate::metrics::Metric;
+use crate::scenario::PolicyKind;
+use anyhow::{anyhow, bail, Context, Result};
+use experiments::Ran;
+use spec::Spec;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// `orchestrator results` options.
+#[derive(Clone, Debug)]
+pub struct ResultsOptions {
+    /// concurrent cases (and benchmark workers)
+    pub workers: usize,
+    /// only the first N benchmark scenarios (a quick check; the page then says so)
+    pub benchmark_limit: Option<usize>,
+    /// the command line, quoted on the page
+    pub command: String,
+}
+
+/// What the generator measured, which fills the template.
+pub struct Measured<'a> {
+    spec: &'a Spec,
+    ran: BTreeMap<String, Ran>,
+    /// benchmark.json and speed.json, by benchmark
+    benchmarks: BTreeMap<String, (serde_json::Value, serde_json::Value)>,
+    command: String,
+    limited: Option<usize>,
+}
+
+/// Formats a number with 3 significant digits (4 for values of 1000 or more), no exponent for
+/// values of 1e-4 or more.
+pub fn sig(x: f64) -> String {
+    if !x.is_finite() {
+        return "-".into();
+    }
+    if x == 0.0 {
+        return "0".into();
+    }
+    let magnitude = x.abs().log10().floor() as i32;
+    if !(-4..6).contains(&magnitude) {
+        return format!("{x:.2e}");
+    }
+    let decimals = (2 - magnitude).max(0) as usize;
+    format!("{x:.decimals$}")
+}
+
+impl Measured<'_> {
+    fn ran(&self, experiment: &str) -> Result<&Ran> {
+        self.ran
+            .get(experiment)
+            .ok_or_else(|| anyhow!("no experiment {experiment:?} in the spec"))
+    }
+
+    /// `policy`'s `metric` in `experiment`.
+    pub fn value(&self, experiment: &str, policy: PolicyKind, metric: Metric) -> Result<f64> {
+        let case = self
+            .ran(experiment)?
+            .cases
+            .get(&policy)
+            .ok_or_else(|| anyhow!("experiment {experiment:?} does not run {policy}"))?;
+        case.metrics
+            .get(metric)
+            .ok_or_else(|| anyhow!("{metric} is not available in {experiment:?}/{policy}"))
+    }
+
+    /// `policy`'s `metric` over fixed's, in `experiment` (fixed from its baseline when it runs none;
+    /// NaN for a zero denominator).
+    pub fn ratio(&self, experiment: &str, policy: PolicyKind, metric: Metric) -> Result<f64> {
+        let base = match self.spec.experiment(experiment) {
+            Some(e) if !e.policies.contains(&PolicyKind::Fixed) => {
+                e.baseline.as_deref().unwrap_or(experiment)
+            }
+            _ => experiment,
+        };
+        let fixed = self.value(base, PolicyKind::Fixed, metric)?;
+        let value = self.value(experiment, policy, metric)?;
+        Ok(if fixed == 0.0 { f64::NAN } else { value / fixed })
+    }
+
+    fn benchmark(&self, name: &str) -> Result<&(serde_json::Value, serde_json::Value)> {
+        self.benchmarks
+            .get(name)
+            .ok_or_else(|| anyhow!("no benchmark {name:?} in the spec"))
+    }
+
+    /// Benchmark `name`'s median ratio to fixed of `metric` for `policy`, with its interval.
+    pub fn bench_ratio(
+        &self,
+        name: &str,
+        policy: PolicyKind,
+        metric: Metric,
+    ) -> Result<(f64, f64, f64)> {
+        let (summary, _) = self.benchmark(name)?;
+        let r = &summary["policies"][policy.name()]["ratio_to_fixed"][metric.name()];
+        let get = |k: &str| {
+            r[k].as_f64()
+                .ok_or_else(|| anyhow!("benchmark.json has no {policy}/{metric} ratio {k}"))
+        };
+        Ok((get("median")?, get("lo")?, get("hi")?))
+    }
+
+    fn k_range(&self, experiment: &str, policy: PolicyKind) -> Result<(f64, f64)> {
+        let ran = self.ran(experiment)?;
+        let case = ran
+            .cases
+            .get(&policy)
+            .ok_or_else(|| anyhow!("experiment {experiment:?} does not run {policy}"))?;
+        let pattern = ran
+            .scenario
+            .connections
+            .state
+            .get("k")
+            .ok_or_else(|| anyhow!("no FMU output is connected to k"))?;
+        let mut lo = f64::INFINITY;
+        let mut hi = f64::NEG_INFINITY;
+        let joints = case.trajectory.joints.unwrap_or(0);
+        for i in 0..joints {
+            let name = crate::scenario::Connections::variable(pattern, i)
+                .ok_or_else(|| anyhow!("bad k connection {pattern:?}"))?;
+            for k in case
+                .trajectory
+                .column(&name)
+                .ok_or_else(|| anyhow!("no column {name}"))?
+            {
+                lo = lo.min(k);
+                hi = hi.max(k);
+            }
+        }
+        Ok((lo, hi))
+    }
+
+    fn figure(&self, experiment: &str, file: &str, alt: &str) -> Result<String> {
+        let source = self.ran(experiment)?.dir.join(file);
+        if !source.is_file() {
+            bail!(
+                "{} was not written (is plots = true for {experiment:?}?)",
+                source.display()
+            );
+        }
+        let name = format!("{experiment}-{file}");
+        std::fs::create_dir_all(&self.spec.images)?;
+        std::fs::copy(&source, self.spec.images.join(&name))
+            .with_context(|| format!("copying {}", source.display()))?;
+        let relative = relative_to(&self.spec.images, self.spec.output.parent());
+        Ok(format!("![{alt}]({}/{name})", relative.display()))
+    }
+}
+
+/// `path` relative to `dir` when it lies under it.
+fn relative_to(path: &Path, dir: Option<&Path>) -> PathBuf {
+    dir.and_then(|d| path.strip_prefix(d).ok())
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| path.to_path_buf())
+}
+
+fn policy(word: &str) -> Result<PolicyKind> {
+    word.parse().map_err(|e: String| anyhow!(e))
+}
+
+fn metric(word: &str) -> Result<Metric> {
+    word.parse().map_err(|e: String| anyhow!(e))
+}
+
+impl template::Fill for Measured<'_> {
+    fn fill(&mut self, kind: &str, args: &[&str]) -> Result<String> {
+        let want = |n: usize, usage: &str| -> Result<()> {
+            if args.len() != n {
+                bail!("usage: {{{{{kind} {usage}}}}}");
+            }
+            Ok(())
+        };
+        Ok(match kind {
+            "table" => {
+                want(1, "NAME")?;
+                tables::render(self, args[0])?
+            }
+            "value" => {
+                want(3, "EXPERIMENT POLICY METRIC")?;
+                sig(self.value(args[0], policy(args[1])?, metric(args[2])?)?)
+            }
+            "ratio" => {
+                want(3, "EXPERIMENT POLICY METRIC")?;
+                sig(self.ratio(args[0], policy(args[1])?, metric(args[2])?)?)
+            }
+            "reduction" => {
+                want(3, "EXPERIMENT POLICY METRIC")?;
+                let r = self.ratio(args[0], policy(args[1])?, metric(args[2])?)?;
+                format!("{:.0} %", (1.0 - r) * 100.0)
+            }
+            "krange" => {
+                want(2, "EXPERIMENT POLICY")?;
+                let (lo, hi) = self.k_range(args[0], policy(args[1])?)?;
+                format!("[{}, {}]", sig(lo), sig(hi))
+            }
+            "bench" => {
+                want(3, "BENCHMARK POLICY METRIC")?;
+                let (m, lo, hi) = self.bench_ratio(args[0], policy(args[1])?, metric(args[2])?)?;
+                format!("{} [{}, {}]", sig(m), sig(lo), sig(hi))
+            }
+            "bench-scenarios" => {
+                want(1, "BENCHMARK")?;
+                let (summary, _) = self.benchmark(args[0])?;
+                summary["scenarios"].to_string()
+            }
+            "bench-speed" => {
+                want(2, "BENCHMARK KEY")?;
+                let (_, speed) = self.benchmark(args[0])?;
+                let v = &speed[args[1]];
+                v.as_f64()
+                    .map(sig)
+                    .ok_or_else(|| anyhow!("speed.json has no number {:?}", args[1]))?
+            }
+            "figure" => {
+                if args.len() < 3 {
+                    bail!("usage: {{{{figure EXPERIMENT FILE ALT TEXT}}}}");
+                }
+                self.figure(args[0], args[1], &args[2..].join(" "))?
+            }
+            "command" => {
+                want(0, "")?;
+                let limited = match self.limited {
+                    Some(n) => format!(
+                        " (benchmark limited to its first {n} scenarios: a check run, not the published figures)"
+                    ),
+                    None => String::new(),
+                };
+                format!("`{}`{limited}", self.command)
+            }
+            other => bail!("unknown placeholder {other:?}"),
+        })
+    }
+}
+
+/// The page and each block's file with its block replaced, rendered by `fill`.
+fn render_all(
+    spec: &Spec,
+    template_text: &str,
+    blocks: &[(String, String)],
+    fill: &mut dyn template::Fill,
+) -> Result<(String, Vec<(PathBuf, String)>)> {
+    let page = template::render(&spec.template.display().to_string(), template_text, fill)?;
+    let mut block_texts = vec![];
+    for (b, (name, text)) in spec.blocks.iter().zip(blocks) {
+        let body = template::render(&b.template.display().to_string(), text, fill)?;
+        let file = std::fs::read_to_string(&b.file)
+            .with_context(|| format!("reading {}", b.file.display()))?;
+        let replaced = template::replace_block(&file, name, &body)
+            .with_context(|| format!("{}", b.file.display()))?;
+        block_texts.push((b.file.clone(), replaced));
+    }
+    Ok((page, block_texts))
+}
+
+/// Checks the placeholders against the spec before anything runs: kinds, arguments, and the
+/// experiments, policies, tables and figures they name.
+struct Check<'a>(&'a Spec);
+
+impl template::Fill for Check<'_> {
+    fn fill(&mut self, kind: &str, args: &[&str]) -> Result<String> {
+        let spec = self.0;
+        let runs = |experiment: &str, p: &str| -> Result<()> {
+            let p = policy(p)?;
+            let e = spec
+                .experiment(experiment)
+                .ok_or_else(|| anyhow!("no experiment {experiment:?} in the spec"))?;
+            if !e.policies.contains(&p) {
+                bail!("experiment {experiment:?} does not run {p}");
+            }
+            Ok(())
+        };
+        let bench = |name: &str, p: &str| -> Result<()> {
+            let p = policy(p)?;
+            match spec.benchmark(name) {
+                Some(b) if b.policies.contains(&p) => Ok(()),
+                Some(_) => bail!("benchmark {name:?} does not run {p}"),
+                None => bail!("no benchmark {name:?} in the spec"),
+            }
+        };
+        let n = |count: usize, usage: &str| -> Result<()> {
+            if args.len() != count {
+                bail!("usage: {{{{{kind} {usage}}}}}");
+            }
+            Ok(())
+        };
+        match kind {
+            "table" => {
+                n(1, "NAME")?;
+                if !spec.tables.iter().any(|t| t.name() == args[0]) {
+                    bail!("no table {:?} in the spec", args[0]);
+                }
+            }
+            "value" | "ratio" | "reduction" => {
+                n(3, "EXPERIMENT POLICY METRIC")?;
+                runs(args[0], args[1])?;
+                metric(args[2])?;
+            }
+            "krange" => {
+                n(2, "EXPERIMENT POLICY")?;
+                runs(args[0], args[1])?;
+            }
+            "bench" => {
+                n(3, "BENCHMARK POLICY METRIC")?;
+                bench(args[0], args[1])?;
+                metric(args[2])?;
+            }
+            "bench-scenarios" => {
+                n(1, "BENCHMARK")?;
+                bench(args[0], "fixed")?;
+            }
+            "bench-speed" => {
+                n(2, "BENCHMARK KEY")?;
+                bench(args[0], "fixed")?;
+            }
+            "figure" => {
+                if args.len() < 3 {
+                    bail!("usage: {{{{figure EXPERIMENT FILE ALT TEXT}}}}");
+                }
+                match spec.experiment(args[0]) {
+                    Some(e) if e.plots => {}
+                    Some(_) => bail!("experiment {:?} writes no plots (plots = true)", args[0]),
+                    None => bail!("no experiment {:?} in the spec", args[0]),
+                }
+            }
+            "command" => n(0, "")?,
+            other => bail!("unknown placeholder {other:?}"),
+        }
+        Ok(String::new())
+    }
+}
+
+/// Runs everything `spec_path` asks for and writes the page and the blocks. Returns the page.
+pub fn run(spec_path: &Path, options: &ResultsOptions) -> Result<PathBuf> {
+    let spec = Spec::load(spec_path)?;
+    let template_text = std::fs::read_to_string(&spec.template)
+        .with_context(|| format!("reading {}", spec.template.display()))?;
+    let blocks: Vec<(String, String)> = spec
+        .blocks
+        .iter()
+        .map(|b| {
+            std::fs::read_to_string(&b.template)
+                .map(|t| (b.name.clone(), t))
+                .with_context(|| format!("reading {}", b.template.display()))
+        })
+        .collect::<Result<_>>()?;
+    // Every placeholder and block marker checked before the first run.
+    render_all(&spec, &template_text, &blocks, &mut Check(&spec))?;
+    let progress = |line: &str| eprintln!("{line}");
+    let ran = experiments::run_all(&spec.experiments, &spec.runs, options.workers, &progress)?;
+    let mut benchmarks = BTreeMap::new();
+    for b in &spec.benchmarks {
+        let limit = match (b.limit, options.benchmark_limit) {
+            (Some(a), Some(c)) => Some(a.min(c)),
+            (a, c) => a.or(c),
+        };
+        let out = match options.benchmark_limit {
+            Some(n) => b.out.with_file_name(format!(
+                "{}-limit{n}",
+                b.out.file_name().and_then(|n| n.to_str()).unwrap_or("benchmark")
+            )),
+            None => b.out.clone(),
+        };
+        eprintln!("benchmark {:?} into {}", b.name, out.display());
+        let outcome = crate::benchmark::run(
+            &b.suite,
+            &crate::benchmark::BenchmarkOptions {
+                policies: b.policies.clone(),
+                out,
+                shard: crate::shard::Shard::ALL,
+                limit,
+                workers: Some(options.workers),
+                net: Network::default(),
+                show_progress: false,
+                base_set: b.set.clone(),
+            },
+        )
+        .with_context(|| format!("benchmark {:?}", b.name))?;
+        if outcome.failed > 0 {
+            bail!(
+                "benchmark {:?}: {} runs failed (their errors are in its benchmark.csv); rerun to retry them, finished runs are kept",
+                b.name,
+                outcome.failed
+            );
+        }
+        let summary = outcome
+            .summary
+            .ok_or_else(|| anyhow!("benchmark {:?} wrote no summary", b.name))?;
+        benchmarks.insert(b.name.clone(), (summary, outcome.speed));
+    }
+    let mut measured = Measured {
+        spec: &spec,
+        ran,
+        benchmarks,
+        command: options.command.clone(),
+        limited: options.benchmark_limit,
+    };
+    let (page, block_texts) = render_all(&spec, &template_text, &blocks, &mut measured)?;
+    // Everything rendered: only now write, so that a failure leaves the old page whole.
+    std::fs::write(&spec.output, page)
+        .with_context(|| format!("writing {}", spec.output.display()))?;
+    for (file, text) in block_texts {
+        std::fs::write(&file, text).with_context(|| format!("writing {}", file.display()))?;
+    }
+    Ok(spec.output.clone())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sig_keeps_three_significant_digits() {
+        assert_eq!(sig(0.47312), "0.473");
+        assert_eq!(sig(0.0010412), "0.00104");
+        assert_eq!(sig(1.0), "1.00");
+        assert_eq!(sig(13.9), "13.9");
+        assert_eq!(sig(3000.0), "3000");
+        assert_eq!(sig(245812.0), "245812");
+        assert_eq!(sig(2.5e-6), "2.50e-6");
+        assert_eq!(sig(f64::NAN), "-");
+        assert_eq!(sig(0.0), "0");
+        assert_eq!(sig(-0.4091), "-0.409");
+    }
+}
