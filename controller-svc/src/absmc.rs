@@ -9,6 +9,9 @@
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
+/// The reference prefilter lives with the motor model, so that the master can rebuild the
+/// reference ABSMC tracked (fig. 9) without depending on this crate.
+pub use vsj_dynamics::reference_filter::{Reference, ReferenceFilter, DEFAULT_BANDWIDTH};
 
 /// ABSMC gains and options. Defaults are the paper's section V.B values.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -28,7 +31,8 @@ pub struct AbsmcConfig {
     pub phi_hat: f64,
     /// Boundary-layer width Phi of `sat(sigma / Phi)`, rad/s. 0 gives the paper's `sgn(sigma)`.
     ///
-    /// Default 0.5 rad/s. With the torque held over a 10 ms step, `sgn` chatters and the estimate rho^ (which
+    /// Default 0.05 rad/s (what `Default` gives; the README's ABSMC table and the analysis here
+    /// are for 0.5 rad/s, which `examples/absmc_figures.rs` sets). With the torque held over a 10 ms step, `sgn` chatters and the estimate rho^ (which
     /// only grows outside the layer, eq. 46) winds up without bound: each step's switching torque `rho^` changes
     /// the rate by `rho^ dt / J_r`, so sigma never settles. With `Phi = 0.5` the switching term's gain
     /// `rho^ / Phi` stays below the discrete-time limit `2 J_r / dt` for rho^ up to about 10 N m, well above the
@@ -40,7 +44,8 @@ pub struct AbsmcConfig {
     pub rho_max: Option<f64>,
     /// Optional symmetric torque saturation |tau| <= tau_max, N m (None: unsaturated).
     pub tau_max: Option<f64>,
-    /// Natural frequency of the triple-pole reference prefilter, rad/s (see [`ReferenceFilter`]).
+    /// Natural frequency of the triple-pole reference prefilter, rad/s (see [`ReferenceFilter`];
+    /// default [`DEFAULT_BANDWIDTH`]).
     pub reference_bandwidth: f64,
 }
 
@@ -62,7 +67,7 @@ impl Default for AbsmcConfig {
             rho_initial: 0.0,
             rho_max: None,
             tau_max: None,
-            reference_bandwidth: 4.0,
+            reference_bandwidth: DEFAULT_BANDWIDTH,
         }
     }
 }
@@ -140,80 +145,6 @@ impl AbsmcConfig {
             return Err(AbsmcError::Unstable { product });
         }
         Ok(())
-    }
-}
-
-/// The reference `theta_rd` and its derivatives at one instant.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Reference {
-    /// rad
-    pub theta: f64,
-    /// rad/s
-    pub rate: f64,
-    /// rad/s^2
-    pub accel: f64,
-}
-
-/// Critically damped third-order prefilter `theta_rd''' = -3 w theta_rd'' - 3 w^2 theta_rd' - w^3 (theta_rd - target)`
-/// (a triple pole at `-w`), integrated exactly over each step with the target held.
-///
-/// Why third order: a step in the target then gives a reference whose acceleration starts at zero and stays
-/// continuous, so the feedforward `J^ thdd_des` of the control law has no jump. For a step of size `D` the peak
-/// rate is `2 e^-2 w D = 0.271 w D` (at `t = 2/w`) and the peak acceleration `0.231 w^2 D` (at `t = 0.586/w`);
-/// with the default `w = 4 rad/s` and the full 27.6 rad range that is 30 rad/s and 102 rad/s^2. There is no
-/// overshoot: the reference is monotone for a step from rest.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ReferenceFilter {
-    omega: f64,
-    state: Reference,
-}
-
-impl ReferenceFilter {
-    /// A filter of natural frequency `omega` (rad/s) at rest at `theta` (rad).
-    pub fn new(omega: f64, theta: f64) -> Self {
-        Self {
-            omega,
-            state: Reference {
-                theta,
-                rate: 0.0,
-                accel: 0.0,
-            },
-        }
-    }
-
-    /// Puts the filter at rest at `theta`.
-    pub fn reset(&mut self, theta: f64) {
-        self.state = Reference {
-            theta,
-            rate: 0.0,
-            accel: 0.0,
-        };
-    }
-
-    /// The current reference.
-    pub fn reference(&self) -> Reference {
-        self.state
-    }
-
-    /// Advances the filter by `dt` (s) towards `target` (rad), exactly, and returns the new reference.
-    pub fn advance(&mut self, dt: f64, target: f64) -> Reference {
-        let w = self.omega;
-        // z = theta_rd - target solves z(t) = e^{-w t} (c0 + c1 t + c2 t^2) for a triple pole.
-        let z0 = self.state.theta - target;
-        let (v0, a0) = (self.state.rate, self.state.accel);
-        let c0 = z0;
-        let c1 = v0 + w * c0;
-        let c2 = 0.5 * (a0 - w * w * c0 + 2.0 * w * c1);
-        let decay = (-w * dt).exp();
-        let p = c0 + c1 * dt + c2 * dt * dt;
-        let dp = c1 + 2.0 * c2 * dt;
-        let ddp = 2.0 * c2;
-        self.state = Reference {
-            theta: target + decay * p,
-            rate: decay * (dp - w * p),
-            accel: decay * (ddp - 2.0 * w * dp + w * w * p),
-        };
-        self.state
     }
 }
 
@@ -448,50 +379,6 @@ mod tests {
         assert!(absmc.update(0.01, f64::NAN, 0.0, 1.0).is_err());
         assert!(absmc.update(0.01, 0.0, 0.0, f64::INFINITY).is_err());
         assert!(absmc.update(0.01, 0.0, 0.0, 1.0).unwrap().is_finite());
-    }
-
-    /// The exact step must satisfy the filter's ODE: compare with a fine RK4 integration of the same ODE.
-    #[test]
-    fn reference_filter_matches_its_ode_and_is_consistent() {
-        let w = 4.0;
-        let target = 10.0;
-        let mut filter = ReferenceFilter::new(w, 2.0);
-        let mut x = [2.0, 0.0, 0.0];
-        let f = |x: [f64; 3]| {
-            [
-                x[1],
-                x[2],
-                -3.0 * w * x[2] - 3.0 * w * w * x[1] - w * w * w * (x[0] - target),
-            ]
-        };
-        let h = 1e-4;
-        for _ in 0..100 {
-            let r = filter.advance(0.01, target);
-            for _ in 0..100 {
-                let k1 = f(x);
-                let k2 = f(std::array::from_fn(|i| x[i] + 0.5 * h * k1[i]));
-                let k3 = f(std::array::from_fn(|i| x[i] + 0.5 * h * k2[i]));
-                let k4 = f(std::array::from_fn(|i| x[i] + h * k3[i]));
-                x = std::array::from_fn(|i| {
-                    x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-                });
-            }
-            assert!((r.theta - x[0]).abs() < 1e-9, "{} vs {}", r.theta, x[0]);
-            assert!((r.rate - x[1]).abs() < 1e-8);
-            assert!((r.accel - x[2]).abs() < 1e-7);
-            assert!(r.theta <= target + 1e-12, "no overshoot");
-        }
-        // After 10 s (w t = 40) the reference has settled on the target.
-        for _ in 0..900 {
-            filter.advance(0.01, target);
-        }
-        assert!((filter.reference().theta - target).abs() < 1e-9 * target);
-        // Peak rate 0.271 w D for a step from rest.
-        let mut filter = ReferenceFilter::new(w, 0.0);
-        let peak = (0..1000)
-            .map(|_| filter.advance(0.001, 1.0).rate)
-            .fold(0.0, f64::max);
-        assert!((peak - 2.0 * (-2.0f64).exp() * w).abs() < 1e-3, "{peak}");
     }
 
     #[test]

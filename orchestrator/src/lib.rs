@@ -14,6 +14,7 @@ pub mod case;
 pub mod channel;
 pub mod controller_settings;
 pub mod dashboard;
+pub mod fig9;
 pub mod fmu;
 pub mod info;
 pub mod link;

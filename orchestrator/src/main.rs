@@ -94,14 +94,49 @@ enum Command {
         #[arg(long, default_value_t = 200)]
         rounds: usize,
     },
-    /// Run a grid or Monte Carlo study over plant parameters and controller-model mismatch,
-    /// concurrently over a pool of controllers -> DIR/sweep.{csv,json,png}
+    /// The paper's fig. 9: run the scenario's policy (motor mode) and write
+    /// DIR/{trajectory.csv,fig9.png,fig9.md}: each adjustment motor's tracking of ABSMC's own
+    /// reference and of the desired angle, and its torque (e.g. scenarios/fig9.toml)
+    Fig9 {
+        /// scenario file (TOML)
+        scenario: PathBuf,
+        /// the policy (default: the scenario's controller.policy)
+        #[arg(long)]
+        policy: Option<PolicyKind>,
+        /// start of the figure and of its statistics, s
+        #[arg(long = "from", default_value_t = 2.0)]
+        from_s: f64,
+        /// output directory (default results/<scenario>/fig9)
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[command(flatten)]
+        net: Net,
+    },
+    /// Run a grid or Monte Carlo study over plant parameters, controller settings and
+    /// controller-model mismatch, concurrently over a pool of controllers ->
+    /// DIR/sweep.{csv,json,png} (and heatmap.png for a two-axis grid with fixed)
+    ///
+    /// Every axis is [LABEL@]TARGET[+TARGET...]=VALUES. VALUES: LO:HI:STEP, LO:HI:*RATIO
+    /// (geometric, both ends included) or v1,v2,.... TARGET: [KIND:]NAME[*FACTOR], KIND one of
+    /// param (an FMU start value), setting (a dotted path to a number written in the scenario's
+    /// [controller.settings]) or mismatch, defaulting to the flag's; the target gets the axis
+    /// value times FACTOR. Several targets tie one swept number to all of them, e.g. a motor's
+    /// peak torque: --param 'peak_torque@joint[1].tau_r_max+joint[2].tau_r_max+setting:soft_grasp.motor_limits.tau_max+setting:soft_grasp.absmc.tau_max=10:160:*2'.
+    /// sweep.csv and sweep.json give each metric's ratio to fixed at the same point. See
+    /// docs/motor-study.md.
+    #[command(verbatim_doc_comment)]
     Sweep {
         /// scenario file (TOML)
         scenario: PathBuf,
-        /// FMU start value to sweep: NAME=LO:HI:STEP or NAME=v1,v2,... (repeatable)
+        /// FMU start value to sweep: NAME=LO:HI:STEP, NAME=LO:HI:*RATIO or NAME=v1,v2,...; tie
+        /// targets with + (repeatable)
         #[arg(long = "param", value_name = "NAME=RANGE")]
         params: Vec<String>,
+        /// controller setting to sweep: a dotted path into the scenario's [controller.settings]
+        /// that the scenario sets to a number, e.g. soft_grasp.motor_limits.v_max=20:320:*2
+        /// (repeatable; checked before any run)
+        #[arg(long = "setting", value_name = "PATH=RANGE")]
+        settings: Vec<String>,
         /// controller-model scale factor to sweep, relative to the plant: base.m, base.J, link.m or
         /// link.J, as NAME=LO:HI:STEP or NAME=v1,v2,... (repeatable)
         #[arg(long, value_name = "NAME=RANGE")]
@@ -267,9 +302,22 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             stdout::write(&orchestrator::bench::run(&scenario, &out, rounds)?)?;
         }
+        Command::Fig9 {
+            scenario,
+            policy,
+            from_s,
+            out,
+            net,
+        } => {
+            let (fig, out) =
+                orchestrator::fig9::run(&scenario, policy, from_s, &network(net), out.as_deref())?;
+            outln!("{}", fig.table())?;
+            eprintln!("fig. 9 in {}", out.join("fig9.png").display());
+        }
         Command::Sweep {
             scenario,
             params,
+            settings,
             mismatch,
             samples,
             seed,
@@ -283,6 +331,9 @@ fn run(cli: Cli) -> Result<()> {
             let mut axes = vec![];
             for p in &params {
                 axes.push(Axis::parse(p, AxisKind::Plant)?);
+            }
+            for p in &settings {
+                axes.push(Axis::parse(p, AxisKind::Setting)?);
             }
             for m in &mismatch {
                 axes.push(Axis::parse(m, AxisKind::Mismatch)?);

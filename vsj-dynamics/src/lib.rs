@@ -8,6 +8,8 @@
 //!   vectors);
 //! - [`stiffness`]: the lever / ball-screw stiffness map with its hard stops;
 //! - [`adjust_motor`]: the stiffness-adjustment motor and its inelastic stops, the one model of it;
+//! - [`reference_filter`]: the smooth reference the adjustment motor is driven along (ABSMC's
+//!   prefilter), shared by the controller and the master;
 //! - [`model`]: the full equations of motion, momentum and energy;
 //! - [`integrator`]: adaptive Dormand-Prince 5(4) and fixed-step RK4 over one `OdeSystem` trait;
 //! - [`plant`]: the co-simulation view, stepping with inputs held and impact edges honoured.
@@ -29,6 +31,7 @@ pub mod names;
 pub mod params;
 pub mod planar;
 pub mod plant;
+pub mod reference_filter;
 pub mod rnea;
 pub mod stiffness;
 

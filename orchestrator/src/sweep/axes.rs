@@ -1,6 +1,17 @@
-//! The axes of a sweep: `NAME=LO:HI:STEP` or `NAME=v1,v2,...`, for an FMU start value or a
-//! controller-model mismatch factor, and the plan of points (a Cartesian grid, or seeded Monte
-//! Carlo draws).
+//! The axes of a sweep and the plan of points (a Cartesian grid, or seeded Monte Carlo draws).
+//!
+//! An axis is `[LABEL@]TARGET[+TARGET...]=VALUES`:
+//! - `VALUES` is `LO:HI:STEP` (arithmetic, both ends included), `LO:HI:*R` (geometric: `LO`,
+//!   `LO R`, `LO R^2`, ... up to `HI`; Monte Carlo draws are log-uniform) or `v1,v2,...`;
+//! - a `TARGET` is `[KIND:]NAME[*FACTOR]`, where `KIND` is `param` (an FMU start value, by FMU
+//!   variable name), `setting` (a number in the scenario's `[controller.settings]`, by dotted path)
+//!   or `mismatch` (a scale factor on the controller's model: [`MISMATCH_NAMES`]); without a kind,
+//!   the flag's (`--param`, `--setting`, `--mismatch`). A target gets the axis value times `FACTOR`
+//!   (default 1);
+//! - several targets make a *tied* axis: one swept number sets them all, e.g. a motor's peak torque
+//!   `peak_torque@joint[1].tau_r_max+joint[2].tau_r_max+setting:soft_grasp.motor_limits.tau_max=10,20,40`;
+//! - `LABEL` names the axis in `sweep.csv`, the charts and the frontier; without it the column is
+//!   the targets' columns joined by `+`.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -17,42 +28,116 @@ pub const MISMATCH_NAMES: [&str; 4] = ["base.m", "base.J", "link.m", "link.J"];
 pub enum Values {
     /// `LO:HI:STEP`, both ends included
     Range { lo: f64, hi: f64, step: f64 },
+    /// `LO:HI:*RATIO`: `lo ratio^i` up to `hi`, both > 0, ratio > 1
+    Geometric { lo: f64, hi: f64, ratio: f64 },
     /// `v1,v2,...`
     List(Vec<f64>),
 }
 
-/// What an axis varies.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// What a target of an axis varies.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum AxisKind {
     /// an FMU start value, by variable name
     Plant,
+    /// a number of the scenario's `[controller.settings]`, by dotted path
+    Setting,
     /// a scale factor on the controller's model (one of [`MISMATCH_NAMES`])
     Mismatch,
 }
 
-/// One swept quantity.
+impl AxisKind {
+    /// The prefix of a target of this kind (`param:`, `setting:`, `mismatch:`), without the colon.
+    pub fn prefix(self) -> &'static str {
+        match self {
+            AxisKind::Plant => "param",
+            AxisKind::Setting => "setting",
+            AxisKind::Mismatch => "mismatch",
+        }
+    }
+
+    fn of_prefix(prefix: &str) -> Option<Self> {
+        [AxisKind::Plant, AxisKind::Setting, AxisKind::Mismatch]
+            .into_iter()
+            .find(|k| k.prefix() == prefix)
+    }
+
+    /// The name of the kind in `sweep.json` (`parameter`, `setting`, `mismatch`).
+    pub fn describe(self) -> &'static str {
+        match self {
+            AxisKind::Plant => "parameter",
+            AxisKind::Setting => "setting",
+            AxisKind::Mismatch => "mismatch",
+        }
+    }
+}
+
+/// One quantity an axis sets: `kind:name`, to the axis value times `factor`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Target {
+    pub kind: AxisKind,
+    /// the FMU variable, the dotted settings path, or the mismatch name
+    pub name: String,
+    /// the target's value is the axis value times this
+    pub factor: f64,
+}
+
+impl Target {
+    /// The target's own column: the FMU name, `setting.<path>` or `mismatch.<name>`, with
+    /// `*FACTOR` when the factor is not 1.
+    pub fn column(&self) -> String {
+        let name = match self.kind {
+            AxisKind::Plant => self.name.clone(),
+            AxisKind::Setting => format!("setting.{}", self.name),
+            AxisKind::Mismatch => format!("mismatch.{}", self.name),
+        };
+        if self.factor == 1.0 {
+            name
+        } else {
+            format!("{name}*{}", self.factor)
+        }
+    }
+
+    /// What the target gets at axis value `value`.
+    pub fn value(&self, value: f64) -> f64 {
+        value * self.factor
+    }
+}
+
+/// One swept quantity: its values, and the targets each value sets.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Axis {
-    pub name: String,
-    pub kind: AxisKind,
+    /// `LABEL@`, if given
+    pub label: Option<String>,
+    /// at least one
+    pub targets: Vec<Target>,
     pub values: Values,
 }
 
 #[derive(Debug, Error, PartialEq)]
 pub enum SweepError {
-    #[error("{spec:?}: expected NAME=LO:HI:STEP or NAME=v1,v2,...")]
+    #[error("{spec:?}: expected [LABEL@]TARGET[+TARGET...]=VALUES, VALUES being LO:HI:STEP, LO:HI:*RATIO or v1,v2,...")]
     Syntax { spec: String },
     #[error("{spec:?}: {value:?} is not a finite number")]
     Number { spec: String, value: String },
     #[error("{spec:?}: a range needs LO <= HI and STEP > 0")]
     Range { spec: String },
+    #[error("{spec:?}: a geometric range LO:HI:*RATIO needs 0 < LO <= HI and RATIO > 1")]
+    Geometric { spec: String },
     #[error("{spec:?}: the range has more than 10000 points")]
     TooMany { spec: String },
     #[error("unknown mismatch {name:?}: use one of base.m, base.J, link.m, link.J")]
     Mismatch { name: String },
+    #[error("{spec:?}: unknown target kind {kind:?}: use param:, setting: or mismatch:")]
+    Kind { spec: String, kind: String },
+    #[error("{spec:?}: target {target:?}: {why}")]
+    Target {
+        spec: String,
+        target: String,
+        why: String,
+    },
     #[error("{name} is swept twice")]
     Duplicate { name: String },
-    #[error("nothing to sweep: give at least one --param or --mismatch")]
+    #[error("nothing to sweep: give at least one --param, --setting or --mismatch")]
     Empty,
     #[error("--policy must be a comma-separated list of fixed, switching, cdeoloc-held and soft-grasp, or both, or all; got {0:?}")]
     Policy(String),
@@ -69,46 +154,120 @@ fn number(spec: &str, text: &str) -> Result<f64, SweepError> {
         })
 }
 
+fn parse_values(spec: &str, rest: &str) -> Result<Values, SweepError> {
+    let syntax = || SweepError::Syntax { spec: spec.into() };
+    if !rest.contains(':') {
+        return Ok(Values::List(
+            rest.split(',')
+                .map(|v| number(spec, v))
+                .collect::<Result<_, _>>()?,
+        ));
+    }
+    let parts: Vec<&str> = rest.split(':').collect();
+    let [lo, hi, step] = parts[..] else {
+        return Err(syntax());
+    };
+    let (lo, hi) = (number(spec, lo)?, number(spec, hi)?);
+    if let Some(ratio) = step.trim().strip_prefix('*') {
+        let ratio = number(spec, ratio)?;
+        if !(lo > 0.0 && lo <= hi && ratio > 1.0) {
+            return Err(SweepError::Geometric { spec: spec.into() });
+        }
+        if (hi / lo).ln() / ratio.ln() > 10_000.0 {
+            return Err(SweepError::TooMany { spec: spec.into() });
+        }
+        return Ok(Values::Geometric { lo, hi, ratio });
+    }
+    let step = number(spec, step)?;
+    if !(lo <= hi && step > 0.0) {
+        return Err(SweepError::Range { spec: spec.into() });
+    }
+    if (hi - lo) / step > 10_000.0 {
+        return Err(SweepError::TooMany { spec: spec.into() });
+    }
+    Ok(Values::Range { lo, hi, step })
+}
+
+fn parse_target(spec: &str, text: &str, default: AxisKind) -> Result<Target, SweepError> {
+    let bad = |why: &str| SweepError::Target {
+        spec: spec.into(),
+        target: text.into(),
+        why: why.into(),
+    };
+    let text = text.trim();
+    let (kind, rest) = match text.split_once(':') {
+        Some((prefix, rest)) => (
+            AxisKind::of_prefix(prefix.trim()).ok_or_else(|| SweepError::Kind {
+                spec: spec.into(),
+                kind: prefix.into(),
+            })?,
+            rest.trim(),
+        ),
+        None => (default, text),
+    };
+    let (name, factor) = match rest.rsplit_once('*') {
+        Some((name, factor)) => {
+            let factor = number(spec, factor)?;
+            if factor == 0.0 {
+                return Err(bad("a factor of 0 sets nothing"));
+            }
+            (name.trim(), factor)
+        }
+        None => (rest, 1.0),
+    };
+    if name.is_empty() {
+        return Err(bad("empty name"));
+    }
+    match kind {
+        AxisKind::Mismatch if !MISMATCH_NAMES.contains(&name) => {
+            return Err(SweepError::Mismatch { name: name.into() })
+        }
+        AxisKind::Setting if name.split('.').any(|s| s.trim().is_empty()) => {
+            return Err(bad("a settings path is dot-separated keys, none empty"))
+        }
+        AxisKind::Setting if name.split('.').next() == Some(crate::controller_settings::MISMATCH) => {
+            return Err(bad(
+                "the mismatch table is the orchestrator's: sweep it with mismatch:NAME",
+            ))
+        }
+        _ => {}
+    }
+    Ok(Target {
+        kind,
+        name: name.into(),
+        factor,
+    })
+}
+
 impl Axis {
-    /// Parses `NAME=LO:HI:STEP` or `NAME=v1,v2,...`.
+    /// Parses `[LABEL@]TARGET[+TARGET...]=VALUES` (see the module doc); a target without a kind
+    /// prefix is of kind `kind`.
     pub fn parse(spec: &str, kind: AxisKind) -> Result<Self, SweepError> {
         let syntax = || SweepError::Syntax { spec: spec.into() };
-        let (name, rest) = spec.split_once('=').ok_or_else(syntax)?;
-        let name = name.trim();
-        if name.is_empty() || rest.trim().is_empty() {
+        let (lhs, rest) = spec.split_once('=').ok_or_else(syntax)?;
+        if lhs.trim().is_empty() || rest.trim().is_empty() {
             return Err(syntax());
         }
-        if kind == AxisKind::Mismatch && !MISMATCH_NAMES.contains(&name) {
-            return Err(SweepError::Mismatch { name: name.into() });
-        }
-        let values = if rest.contains(':') {
-            let parts: Vec<&str> = rest.split(':').collect();
-            let [lo, hi, step] = parts[..] else {
-                return Err(syntax());
-            };
-            let (lo, hi, step) = (number(spec, lo)?, number(spec, hi)?, number(spec, step)?);
-            if !(lo <= hi && step > 0.0) {
-                return Err(SweepError::Range { spec: spec.into() });
-            }
-            if (hi - lo) / step > 10_000.0 {
-                return Err(SweepError::TooMany { spec: spec.into() });
-            }
-            Values::Range { lo, hi, step }
-        } else {
-            Values::List(
-                rest.split(',')
-                    .map(|v| number(spec, v))
-                    .collect::<Result<_, _>>()?,
-            )
+        let (label, targets) = match lhs.split_once('@') {
+            Some((label, targets)) => (Some(label.trim()), targets),
+            None => (None, lhs),
         };
+        if label.is_some_and(|l| l.is_empty() || l.contains(['+', ':', '*'])) {
+            return Err(syntax());
+        }
+        let targets = targets
+            .split('+')
+            .map(|t| parse_target(spec, t, kind))
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(Self {
-            name: name.into(),
-            kind,
-            values,
+            label: label.map(String::from),
+            targets,
+            values: parse_values(spec, rest)?,
         })
     }
 
-    /// The grid points: `lo + i step` up to `hi` (within a 1e-9 step tolerance), or the list.
+    /// The grid points: `lo + i step` or `lo ratio^i` up to `hi` (within a 1e-9 relative
+    /// tolerance), or the list.
     pub fn grid(&self) -> Vec<f64> {
         match &self.values {
             Values::List(v) => v.clone(),
@@ -116,38 +275,56 @@ impl Axis {
                 let n = ((hi - lo) / step + 1e-9).floor() as usize;
                 (0..=n).map(|i| lo + i as f64 * step).collect()
             }
-        }
-    }
-
-    /// One Monte Carlo draw: uniform on [lo, hi], or uniform among the list.
-    pub fn sample(&self, rng: &mut ChaCha8Rng) -> f64 {
-        match &self.values {
-            Values::List(v) => v[rng.random_range(0..v.len())],
-            Values::Range { lo, hi, .. } => {
-                if lo == hi {
-                    *lo
-                } else {
-                    rng.random_range(*lo..=*hi)
-                }
+            Values::Geometric { lo, hi, ratio } => {
+                let n = ((hi / lo).ln() / ratio.ln() + 1e-9).floor() as usize;
+                (0..=n).map(|i| lo * ratio.powi(i as i32)).collect()
             }
         }
     }
 
-    /// The CSV column: the FMU name, or `mismatch.<name>`.
-    pub fn column(&self) -> String {
-        match self.kind {
-            AxisKind::Plant => self.name.clone(),
-            AxisKind::Mismatch => format!("mismatch.{}", self.name),
+    /// One Monte Carlo draw: uniform on [lo, hi] (log-uniform for a geometric range), or uniform
+    /// among the list.
+    pub fn sample(&self, rng: &mut ChaCha8Rng) -> f64 {
+        match &self.values {
+            Values::List(v) => v[rng.random_range(0..v.len())],
+            Values::Range { lo, hi, .. } | Values::Geometric { lo, hi, .. } if lo == hi => *lo,
+            Values::Range { lo, hi, .. } => rng.random_range(*lo..=*hi),
+            Values::Geometric { lo, hi, .. } => rng.random_range(lo.ln()..=hi.ln()).exp(),
         }
     }
 
-    /// The axis for `sweep.json`.
+    /// The CSV column: the label, or the targets' columns joined by `+` (a single FMU start value
+    /// is its FMU name, a mismatch `mismatch.<name>`).
+    pub fn column(&self) -> String {
+        match &self.label {
+            Some(label) => label.clone(),
+            None => self
+                .targets
+                .iter()
+                .map(Target::column)
+                .collect::<Vec<_>>()
+                .join("+"),
+        }
+    }
+
+    /// The axis for `sweep.json`: `column`; `name` and `kind` (a single target's name and kind,
+    /// or the column and `tied`); the targets; the range.
     pub fn describe(&self) -> serde_json::Value {
         let values = match &self.values {
             Values::Range { lo, hi, step } => json!({"lo": lo, "hi": hi, "step": step}),
+            Values::Geometric { lo, hi, ratio } => json!({"lo": lo, "hi": hi, "ratio": ratio}),
             Values::List(v) => json!({ "values": v }),
         };
-        json!({"name": self.name, "kind": match self.kind { AxisKind::Plant => "parameter", AxisKind::Mismatch => "mismatch" }, "range": values})
+        let (name, kind) = match (&self.label, &self.targets[..]) {
+            (None, [one]) if one.factor == 1.0 => (one.name.clone(), one.kind.describe()),
+            _ => (self.column(), "tied"),
+        };
+        let targets: Vec<_> = self
+            .targets
+            .iter()
+            .map(|t| json!({"kind": t.kind.describe(), "name": t.name, "factor": t.factor}))
+            .collect();
+        json!({"name": name, "column": self.column(), "kind": kind, "targets": targets, "range": values})
     }
 }
 
@@ -199,71 +376,5 @@ pub fn policies(arg: &str) -> Result<Vec<PolicyKind>, SweepError> {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn axes_parse_ranges_and_lists() {
-        let a = Axis::parse("impact.Fx=20:40:5", AxisKind::Plant).unwrap();
-        assert_eq!(a.grid(), vec![20.0, 25.0, 30.0, 35.0, 40.0]);
-        let a = Axis::parse("link.m=0.8:1.2:0.1", AxisKind::Mismatch).unwrap();
-        assert_eq!(a.grid().len(), 5);
-        assert!((a.grid()[4] - 1.2).abs() < 1e-12);
-        let a = Axis::parse("impact.Fy=1,2.5", AxisKind::Plant).unwrap();
-        assert_eq!(a.grid(), vec![1.0, 2.5]);
-        assert_eq!(a.column(), "impact.Fy");
-        assert_eq!(
-            Axis::parse("link.a=1:2:1", AxisKind::Mismatch),
-            Err(SweepError::Mismatch {
-                name: "link.a".into()
-            })
-        );
-        for bad in [
-            "x",
-            "x=",
-            "=1",
-            "x=1:2",
-            "x=2:1:1",
-            "x=1:2:0",
-            "x=a,b",
-            "x=1:nan:1",
-        ] {
-            assert!(Axis::parse(bad, AxisKind::Plant).is_err(), "{bad}");
-        }
-    }
-
-    #[test]
-    fn the_grid_is_the_cartesian_product_and_samples_are_seeded() {
-        let axes = [
-            Axis::parse("a=1,2", AxisKind::Plant).unwrap(),
-            Axis::parse("b=10:30:10", AxisKind::Plant).unwrap(),
-        ];
-        let grid = plan(&axes, None, 0);
-        assert_eq!(grid.len(), 6);
-        assert_eq!(grid[0], vec![1.0, 10.0]);
-        assert_eq!(grid[5], vec![2.0, 30.0]);
-        let s1 = plan(&axes, Some(50), 7);
-        assert_eq!(s1, plan(&axes, Some(50), 7));
-        assert_ne!(s1, plan(&axes, Some(50), 8));
-        assert!(s1
-            .iter()
-            .all(|p| (p[0] == 1.0 || p[0] == 2.0) && (10.0..=30.0).contains(&p[1])));
-    }
-
-    #[test]
-    fn the_policy_argument_names_a_list_both_or_all() {
-        assert_eq!(
-            policies("both").unwrap(),
-            [PolicyKind::Fixed, PolicyKind::SoftGrasp]
-        );
-        assert_eq!(policies("all").unwrap(), PolicyKind::ALL);
-        assert_eq!(policies("fixed").unwrap(), [PolicyKind::Fixed]);
-        assert_eq!(
-            policies("switching,cdeoloc-held").unwrap(),
-            [PolicyKind::Switching, PolicyKind::CdeolocHeld]
-        );
-        assert!(policies("fixed,fixed").is_err());
-        assert!(policies("fixed,").is_err());
-        assert_eq!(policies("magic"), Err(SweepError::Policy("magic".into())));
-    }
-}
+#[path = "axes_tests.rs"]
+mod tests;

@@ -1,7 +1,7 @@
 //! `orchestrator merge` of sweep shards: the `--out` directories of `sweep --shard I/N`, all N of
 //! one study (same scenario, axes, samples, seed and policies). `sweep.csv` is every shard's rows
-//! in plan order (the rows as the shards wrote them); `sweep.json`'s aggregates and `sweep.png`
-//! are recomputed from them with the sweep's own code. Only `run_id` (which names the pool member)
+//! in plan order (the rows as the shards wrote them); `sweep.json`'s aggregates and points,
+//! `sweep.png` and `heatmap.png` are recomputed from them with the sweep's own code. Only `run_id` (which names the pool member)
 //! and the times depend on where a run ran.
 
 use super::report;
@@ -158,15 +158,19 @@ pub fn run(dirs: &[PathBuf], out: &Path) -> Result<Value> {
         .filter_map(|s| s["wall_s"].as_f64())
         .fold(0.0, f64::max));
     merged["aggregate"] = report::aggregate(&runs, &policies);
+    merged["ratio_to"] = json!(report::RATIO_TO);
+    merged["points"] = report::points(&runs, &policies);
     std::fs::write(
         out.join("sweep.json"),
         serde_json::to_string_pretty(&merged)? + "\n",
     )?;
-    let x_label = first["axes"][0]["name"].as_str().unwrap_or_default();
-    let x_label = match first["axes"][0]["kind"].as_str() {
-        Some("mismatch") => format!("mismatch.{x_label}"),
-        _ => x_label.to_string(),
+    let axis = &first["axes"][0];
+    let x_label = match (axis["column"].as_str(), axis["name"].as_str()) {
+        (Some(column), _) => column.to_string(),
+        (None, Some(name)) if axis["kind"] == "mismatch" => format!("mismatch.{name}"),
+        (None, name) => name.unwrap_or_default().to_string(),
     };
     super::chart(out, &x_label, &policies, &runs)?;
+    super::heatmap::write_if_grid(out, &merged)?;
     Ok(merged)
 }

@@ -1,38 +1,47 @@
 //! `orchestrator sweep`: a robustness study over plant parameters and controller-model mismatch, run
 //! concurrently against a pool of controller-svc processes.
 //!
-//! - [`axes`]: `--param NAME=LO:HI:STEP` or `NAME=v1,v2,...` sweeps an FMU start value; `--mismatch
-//!   NAME=...` scales the controller's model relative to the plant. Without `--samples` the runs are
-//!   the Cartesian product of the axes; with `--samples N` they are N seeded draws.
+//! - [`axes`]: `--param NAME=LO:HI:STEP` (or `LO:HI:*RATIO`, or `v1,v2,...`) sweeps an FMU start
+//!   value; `--setting PATH=...` a number of the scenario's `[controller.settings]`; `--mismatch
+//!   NAME=...` scales the controller's model relative to the plant. An axis may tie several
+//!   targets (`A+B+setting:C*0.8=...`). Without `--samples` the runs are the Cartesian product of
+//!   the axes; with `--samples N` they are N seeded draws. [`targets`] checks and applies them.
 //! - [`pool`]: the controllers, spawned on loopback or found through a router; worker thread k runs
 //!   its cases with run ids `P_k sweep-<index>` on pool member k.
 //! - Per-run settings: before a run's first step, its policy and settings (the scenario's
 //!   `[controller.settings]`, with `soft_grasp.model` scaled by the mismatch) go to the controller on
 //!   `vsj/{run}/controller/settings` (docs/wire-format.md). The step wire format (SPEC §3) is unchanged.
-//! - [`report`]: `sweep.csv` (one row per run) and the aggregates of `sweep.json`; the chart is
-//!   `plots::sweep_chart` (`sweep.png`). A sweep writes no trajectories.
+//! - [`report`]: `sweep.csv` (one row per run, with each metric's ratio to fixed at its point),
+//!   the aggregates and per-point ratios of `sweep.json`; the chart is `plots::sweep_chart`
+//!   (`sweep.png`), and for a two-axis grid with fixed among the policies [`heatmap`] draws
+//!   `heatmap.png`. [`frontier`] tabulates where a ratio reaches a threshold. A sweep writes no
+//!   trajectories.
 //! - `--shard I/N` runs the points `p` with `p mod N = I` (every policy of each), with their
 //!   plan-wide run indices; [`merge`] puts the N shards' outputs back together.
 
 pub mod axes;
+pub mod frontier;
+pub mod heatmap;
 pub mod merge;
 pub mod pool;
 pub mod report;
+pub mod targets;
 
-pub use axes::{plan, policies, Axis, AxisKind, SweepError, Values, MISMATCH_NAMES};
+pub use axes::{plan, policies, Axis, AxisKind, SweepError, Target, Values, MISMATCH_NAMES};
+pub use frontier::frontier_table;
 
 use crate::app::Network;
 use crate::case::{open_case, ControllerAt};
 use crate::controller_settings;
-use crate::fmu::{self, VarType};
+use crate::fmu;
 use crate::metrics::{self, Metrics};
 use crate::plots::{sweep_chart, SweepSeries};
 use crate::record::Trajectory;
-use crate::scenario::{OnFailure, ParameterValue, PolicyKind, Scenario};
-use anyhow::{anyhow, bail, Context, Result};
+use crate::scenario::{OnFailure, PolicyKind, Scenario};
+use anyhow::{bail, Context, Result};
 use pool::Pool;
 use serde_json::json;
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
@@ -42,7 +51,8 @@ use zenoh::Session;
 /// `orchestrator sweep` options.
 #[derive(Clone, Debug)]
 pub struct SweepOptions {
-    /// `--param` and `--mismatch` axes, in command-line order (params first)
+    /// `--param`, `--setting` and `--mismatch` axes, in command-line order (params first, then
+    /// settings, then mismatches)
     pub axes: Vec<Axis>,
     /// Monte Carlo draws instead of the grid
     pub samples: Option<usize>,
@@ -154,16 +164,6 @@ fn run_one(
     Ok(metrics::of_trajectory(&trajectory, &scenario.connections).metrics)
 }
 
-/// The FMU start value of a swept number, typed like the FMU variable.
-fn typed(kind: VarType, name: &str, value: f64) -> Result<ParameterValue> {
-    Ok(match kind {
-        VarType::Real => ParameterValue::Real(value),
-        VarType::Integer if value.fract() == 0.0 => ParameterValue::Integer(value as i64),
-        VarType::Boolean if value == 0.0 || value == 1.0 => ParameterValue::Boolean(value == 1.0),
-        _ => bail!("{name} is an FMU {kind:?}: {value} does not fit it"),
-    })
-}
-
 /// `out/sweep.png`: each policy's runs against the first axis.
 pub(crate) fn chart(
     out: &Path,
@@ -199,39 +199,9 @@ pub fn run(scenario_path: &Path, options: &SweepOptions) -> Result<SweepOutcome>
         );
     }
     let axes = &options.axes;
-    if axes.is_empty() {
-        return Err(SweepError::Empty.into());
-    }
-    let mut names = BTreeSet::new();
-    for a in axes {
-        if !names.insert(a.column()) {
-            return Err(SweepError::Duplicate { name: a.column() }.into());
-        }
-    }
-    // Check the swept FMU names before any run, and learn their types.
+    // Check every target before any run (the FMU's names and types, the scenario's settings).
     let described = fmu::describe(&scenario.fmu.path)?;
-    let variables: BTreeMap<&str, &fmu::VariableInfo> = described
-        .variables
-        .iter()
-        .map(|v| (v.name.as_str(), v))
-        .collect();
-    let mut kinds: BTreeMap<String, VarType> = BTreeMap::new();
-    for a in axes.iter().filter(|a| a.kind == AxisKind::Plant) {
-        let var = variables
-            .get(a.name.as_str())
-            .ok_or_else(|| anyhow!("--param {}: the FMU has no variable of that name", a.name))?;
-        let kind = var.kind.ok_or_else(|| {
-            anyhow!(
-                "--param {}: the FMU's {} cannot be set from a number",
-                a.name,
-                var.fmi_type
-            )
-        })?;
-        for v in a.grid() {
-            typed(kind, &a.name, v)?;
-        }
-        kinds.insert(a.name.clone(), kind);
-    }
+    let kinds = targets::check(axes, &scenario, &described.variables)?;
     let seed = options.seed.unwrap_or(scenario.experiment.seed);
     let points = plan(axes, options.samples, seed);
     let plan_runs = points.len() * options.policies.len();
@@ -299,18 +269,9 @@ pub fn run(scenario_path: &Path, options: &SweepOptions) -> Result<SweepOutcome>
                 let begun = Instant::now();
                 let outcome = (|| -> Result<Metrics> {
                     let mut case = scenario.clone();
-                    let mut factors = BTreeMap::new();
-                    for (axis, value) in axes.iter().zip(&job.values) {
-                        match axis.kind {
-                            AxisKind::Plant => {
-                                let value = typed(kinds[&axis.name], &axis.name, *value)?;
-                                case.parameters.insert(axis.name.clone(), value);
-                            }
-                            AxisKind::Mismatch => {
-                                factors.insert(axis.name.as_str(), *value);
-                            }
-                        }
-                    }
+                    let factors = targets::apply(&mut case, axes, &job.values, kinds)?;
+                    let factors: BTreeMap<&str, f64> =
+                        factors.iter().map(|(n, f)| (n.as_str(), *f)).collect();
                     let settings = run_settings(&case, job.policy, &factors)?;
                     run_one(&case, session, &run_id, &settings)
                 })();
@@ -339,7 +300,12 @@ pub fn run(scenario_path: &Path, options: &SweepOptions) -> Result<SweepOutcome>
         .collect();
     let wall_s = started.elapsed().as_secs_f64();
 
-    report::write_csv(&options.out.join("sweep.csv"), axes, &runs)?;
+    report::write_csv(
+        &options.out.join("sweep.csv"),
+        axes,
+        &runs,
+        &options.policies,
+    )?;
     let summary = json!({
         "scenario": scenario_path.display().to_string(),
         "axes": axes.iter().map(Axis::describe).collect::<Vec<_>>(),
@@ -354,12 +320,15 @@ pub fn run(scenario_path: &Path, options: &SweepOptions) -> Result<SweepOutcome>
         "failed": runs.iter().filter(|r| r.metrics.is_err()).count(),
         "wall_s": wall_s,
         "aggregate": report::aggregate(&runs, &options.policies),
+        "ratio_to": report::RATIO_TO,
+        "points": report::points(&runs, &options.policies),
     });
     std::fs::write(
         options.out.join("sweep.json"),
         serde_json::to_string_pretty(&summary)? + "\n",
     )?;
     chart(&options.out, &axes[0].column(), &options.policies, &runs)?;
+    heatmap::write_if_grid(&options.out, &summary)?;
     drop(pool);
     let failed = runs.iter().filter(|r| r.metrics.is_err()).count();
     if failed > 0 {
