@@ -1,7 +1,7 @@
 //! `orchestrator`: run, compare, sweep, info, monitor, dashboard, bench. Argument parsing only; see the library.
 #![deny(missing_docs)]
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use orchestrator::app::{self, ControllerMode, Network};
 use orchestrator::dashboard::Beside;
@@ -93,6 +93,19 @@ enum Command {
         /// rounds of 10 round trips per transport
         #[arg(long, default_value_t = 200)]
         rounds: usize,
+    },
+    /// The frontier of a two-axis grid sweep: for each value of one axis, the smallest value of
+    /// the other where a metric's ratio to fixed is at most THRESHOLD, and the product of the two
+    /// (peak torque x top speed: the mechanical power, W), as markdown
+    Frontier {
+        /// a sweep's sweep.json
+        sweep_json: PathBuf,
+        /// the metric
+        #[arg(long, default_value = "base_rate_p2p")]
+        metric: String,
+        /// the ratio to reach (the paper's -40 %: 0.60)
+        #[arg(long, default_value_t = 0.60)]
+        threshold: f64,
     },
     /// The paper's fig. 9: run the scenario's policy (motor mode) and write
     /// DIR/{trajectory.csv,fig9.png,fig9.md}: each adjustment motor's tracking of ABSMC's own
@@ -301,6 +314,20 @@ fn run(cli: Cli) -> Result<()> {
             rounds,
         } => {
             stdout::write(&orchestrator::bench::run(&scenario, &out, rounds)?)?;
+        }
+        Command::Frontier {
+            sweep_json,
+            metric,
+            threshold,
+        } => {
+            let text = std::fs::read_to_string(&sweep_json)
+                .with_context(|| format!("reading {}", sweep_json.display()))?;
+            let summary: serde_json::Value = serde_json::from_str(&text)
+                .with_context(|| format!("{} is not a sweep summary", sweep_json.display()))?;
+            outln!(
+                "{}",
+                orchestrator::sweep::frontier_table(&summary, &metric, threshold)?
+            )?;
         }
         Command::Fig9 {
             scenario,

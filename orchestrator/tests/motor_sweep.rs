@@ -203,7 +203,10 @@ fn the_rebuilt_reference_is_the_one_absmc_tracked() {
         &path,
         None,
         2.0,
-        &Default::default(),
+        &orchestrator::app::Network {
+            run: "fig9-test".into(),
+            ..Default::default()
+        },
         Some(&out),
     )
     .unwrap();

@@ -80,7 +80,7 @@ fn short(v: f64) -> String {
     if v == v.round() && v.abs() < 1e6 {
         format!("{v:.0}")
     } else {
-        format!("{v:.3}")
+        format!("{v}")
     }
 }
 
@@ -112,7 +112,8 @@ pub fn write_if_grid(out: &Path, summary: &Value) -> Result<Option<PathBuf>> {
             .margin(12)
             .x_label_area_size(45)
             .y_label_area_size(70)
-            .build_cartesian_2d((0..nx).into_segmented(), (0..ny).into_segmented())
+            // (0..n - 1) segmented is n cells: plotters' segments include the range's end.
+            .build_cartesian_2d((0..nx - 1).into_segmented(), (0..ny - 1).into_segmented())
             .map_err(|e| anyhow!("{e}"))?;
         let label = |values: &[f64], v: &SegmentValue<i32>| match v {
             SegmentValue::CenterOf(i) => values.get(*i as usize).map_or(String::new(), |v| short(*v)),

@@ -113,7 +113,7 @@ pub struct SweepOutcome {
 /// The per-run settings text (controller::service::RunSettings) of one run: the shared
 /// [`controller_settings::for_run`] with the run's mismatch factors (a group name such as `link.m`
 /// scales every link), and its policy.
-pub(crate) fn run_settings(
+pub fn run_settings(
     scenario: &Scenario,
     policy: PolicyKind,
     factors: &BTreeMap<&str, f64>,
