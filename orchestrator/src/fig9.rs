@@ -108,7 +108,9 @@ pub fn reference_bandwidth(scenario: &Scenario, policy: PolicyKind) -> Result<f6
         None => DEFAULT_BANDWIDTH,
         Some(toml::Value::Float(w)) => *w,
         Some(toml::Value::Integer(w)) => *w as f64,
-        Some(other) => bail!("controller.settings.{table}.absmc.reference_bandwidth = {other} is not a number"),
+        Some(other) => {
+            bail!("controller.settings.{table}.absmc.reference_bandwidth = {other} is not a number")
+        }
     };
     if !(w.is_finite() && w > 0.0) {
         bail!("controller.settings.{table}.absmc.reference_bandwidth = {w} must be finite and > 0");
@@ -175,9 +177,8 @@ impl Fig9 {
         self.motors
             .iter()
             .map(|m| {
-                let diff = |other: &[f64]| {
-                    Spread::of(m.theta_r.iter().zip(other).map(|(a, b)| a - b))
-                };
+                let diff =
+                    |other: &[f64]| Spread::of(m.theta_r.iter().zip(other).map(|(a, b)| a - b));
                 MotorStats {
                     joint: m.joint,
                     error_reference: diff(&m.reference),
@@ -227,7 +228,11 @@ impl Fig9 {
         let areas = root.split_evenly((3, 1));
         type Line = (String, Vec<f64>, RGBColor, bool);
         let mut panels: Vec<(&str, &str, Vec<Line>)> = vec![
-            ("(a) position tracking of the adjustment motors", "theta_r [rad]", vec![]),
+            (
+                "(a) position tracking of the adjustment motors",
+                "theta_r [rad]",
+                vec![],
+            ),
             ("(b) tracking error", "error [rad]", vec![]),
             ("(c) controller torque", "tau_r [N m]", vec![]),
         ];
@@ -235,17 +240,44 @@ impl Fig9 {
             let color = COLORS[c % COLORS.len()];
             let diff = |other: &[f64]| m.theta_r.iter().zip(other).map(|(a, b)| a - b).collect();
             let j = m.joint;
-            panels[0].2.push((format!("theta_r[{j}]"), m.theta_r.clone(), color, false));
-            panels[0].2.push((format!("theta_rd[{j}] (ABSMC)"), m.reference.clone(), color, true));
-            panels[0].2.push((format!("desired[{j}]"), m.desired.clone(), RGBColor(120, 120, 120), true));
-            panels[1].2.push((format!("theta_r - theta_rd [{j}]"), diff(&m.reference), color, false));
-            panels[1].2.push((format!("theta_r - desired [{j}]"), diff(&m.desired), color, true));
-            panels[2].2.push((format!("tau_r[{j}]"), m.torque.clone(), color, false));
+            panels[0]
+                .2
+                .push((format!("theta_r[{j}]"), m.theta_r.clone(), color, false));
+            panels[0].2.push((
+                format!("theta_rd[{j}] (ABSMC)"),
+                m.reference.clone(),
+                color,
+                true,
+            ));
+            panels[0].2.push((
+                format!("desired[{j}]"),
+                m.desired.clone(),
+                RGBColor(120, 120, 120),
+                true,
+            ));
+            panels[1].2.push((
+                format!("theta_r - theta_rd [{j}]"),
+                diff(&m.reference),
+                color,
+                false,
+            ));
+            panels[1].2.push((
+                format!("theta_r - desired [{j}]"),
+                diff(&m.desired),
+                color,
+                true,
+            ));
+            panels[2]
+                .2
+                .push((format!("tau_r[{j}]"), m.torque.clone(), color, false));
         }
         let (t0, t1) = (self.time[0], *self.time.last().unwrap_or(&self.time[0]));
         let t1 = if t1 > t0 { t1 } else { t0 + 1.0 };
         for (area, (title, y_label, lines)) in areas.iter().zip(&panels) {
-            let values = lines.iter().flat_map(|l| l.1.iter()).filter(|v| v.is_finite());
+            let values = lines
+                .iter()
+                .flat_map(|l| l.1.iter())
+                .filter(|v| v.is_finite());
             let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
                 (lo.min(*v), hi.max(*v))
             });
@@ -265,7 +297,11 @@ impl Fig9 {
                 .map_err(|e| anyhow!("{e}"))?;
             for (name, ys, color, thin) in lines {
                 let color = *color;
-                let style = if *thin { color.stroke_width(1) } else { color.stroke_width(2) };
+                let style = if *thin {
+                    color.stroke_width(1)
+                } else {
+                    color.stroke_width(2)
+                };
                 let points = self.time.iter().copied().zip(ys.iter().copied());
                 chart
                     .draw_series(LineSeries::new(points, style))

@@ -83,7 +83,10 @@ fn unusable_trajectories_are_refused_with_the_reason() {
     assert!(e.contains("no commanded step at or after t = 0.05"), "{e}");
     let mut alone = synthetic();
     alone.joints = None;
-    assert!(fig9(&alone, 0.0, 10.0).unwrap_err().to_string().contains("commands"));
+    assert!(fig9(&alone, 0.0, 10.0)
+        .unwrap_err()
+        .to_string()
+        .contains("commands"));
     let mut other = synthetic();
     other.outputs = vec!["x".into()];
     let e = fig9(&other, 0.0, 10.0).unwrap_err().to_string();
@@ -96,8 +99,14 @@ fn the_bandwidth_is_the_policys_setting_or_the_controllers_default() {
     let text = "[experiment]\nstop = 1.0\nstep = 0.01\n[fmu]\npath = \"x.fmu\"\n\
                 [controller.settings.soft_grasp.absmc]\nreference_bandwidth = 20.0\n";
     let s = Scenario::parse(text, Path::new("s.toml")).unwrap();
-    assert_eq!(reference_bandwidth(&s, PolicyKind::SoftGrasp).unwrap(), 20.0);
-    assert_eq!(reference_bandwidth(&s, PolicyKind::Switching).unwrap(), 20.0);
+    assert_eq!(
+        reference_bandwidth(&s, PolicyKind::SoftGrasp).unwrap(),
+        20.0
+    );
+    assert_eq!(
+        reference_bandwidth(&s, PolicyKind::Switching).unwrap(),
+        20.0
+    );
     assert_eq!(
         reference_bandwidth(&s, PolicyKind::Fixed).unwrap(),
         DEFAULT_BANDWIDTH

@@ -48,14 +48,21 @@ fn a_tied_peak_torque_reaches_the_fmu_and_the_controller() {
     )
     .unwrap();
     let described = orchestrator::fmu::describe(&scenario.fmu.path).unwrap();
-    let kinds = targets::check(std::slice::from_ref(&axis), &scenario, &described.variables).unwrap();
+    let kinds =
+        targets::check(std::slice::from_ref(&axis), &scenario, &described.variables).unwrap();
     let mut case = scenario.clone();
     let factors = targets::apply(&mut case, &[axis], &[6.0], &kinds).unwrap();
     let settings = sweep::run_settings(&case, PolicyKind::SoftGrasp, &Default::default()).unwrap();
     assert!(factors.is_empty());
     let table: toml::Table = toml::from_str(&settings).unwrap();
-    assert_eq!(table["soft_grasp"]["absmc"]["tau_max"].as_float(), Some(12.0));
-    assert_eq!(table["soft_grasp"]["motor_limits"]["tau_max"].as_float(), Some(6.0));
+    assert_eq!(
+        table["soft_grasp"]["absmc"]["tau_max"].as_float(),
+        Some(12.0)
+    );
+    assert_eq!(
+        table["soft_grasp"]["motor_limits"]["tau_max"].as_float(),
+        Some(6.0)
+    );
 
     let pool = Pool::start(
         &Default::default(),
@@ -75,7 +82,10 @@ fn a_tied_peak_torque_reaches_the_fmu_and_the_controller() {
         column(&t, "tau_R[1]"),
     );
     let commanded = column(&t, "cmd.tau_r[1]");
-    let peak = commanded.iter().filter(|v| v.is_finite()).fold(0.0f64, |m, v| m.max(v.abs()));
+    let peak = commanded
+        .iter()
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, |m, v| m.max(v.abs()));
     assert_eq!(peak, 12.0, "the controller's swept limit");
     // The torque the FMU applied over each free step, from the motor's equation
     // J_r thdd + phi_r thd = tau - tau_R (SPEC §1) by the trapezoid rule.
@@ -116,17 +126,25 @@ fn a_jr_tie_sets_the_plant_the_model_and_the_estimate() {
     )
     .unwrap();
     let described = orchestrator::fmu::describe(&scenario.fmu.path).unwrap();
-    let kinds = targets::check(std::slice::from_ref(&axis), &scenario, &described.variables).unwrap();
+    let kinds =
+        targets::check(std::slice::from_ref(&axis), &scenario, &described.variables).unwrap();
     let mut case = scenario.clone();
     targets::apply(&mut case, &[axis], &[0.05], &kinds).unwrap();
     for policy in [PolicyKind::SoftGrasp, PolicyKind::Fixed] {
         let text = sweep::run_settings(&case, policy, &Default::default()).unwrap();
         let table: toml::Table = toml::from_str(&text).unwrap();
-        let name = if policy == PolicyKind::Fixed { "fixed" } else { "soft_grasp" };
+        let name = if policy == PolicyKind::Fixed {
+            "fixed"
+        } else {
+            "soft_grasp"
+        };
         let j_hat = table[name]["absmc"]["j_hat"].as_float().unwrap();
         assert!((j_hat - 0.04).abs() < 1e-15, "{j_hat}");
         let model: vsj_dynamics::Params = table[name]["model"].clone().try_into().unwrap();
-        assert!(model.joints.iter().all(|j| j.jr == 0.05), "the model follows the plant");
+        assert!(
+            model.joints.iter().all(|j| j.jr == 0.05),
+            "the model follows the plant"
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -137,7 +155,10 @@ fn orchestrator(args: &[&str]) -> (bool, String) {
         .current_dir(root())
         .output()
         .unwrap();
-    (out.status.success(), String::from_utf8_lossy(&out.stderr).into_owned())
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
 }
 
 #[test]
@@ -146,13 +167,24 @@ fn a_torque_by_speed_grid_writes_ratios_and_a_heatmap_and_bad_settings_run_nothi
     let path = short(&dir, "paper-motor", 2.6);
     let path = path.to_str().unwrap();
     for (setting, needle) in [
-        ("soft_grasp.motor_limits.v_mx=20,40", "no number at soft_grasp.motor_limits.v_mx"),
-        ("soft_grasp.absmc.j_hat=0.1", "must be written in the scenario"),
+        (
+            "soft_grasp.motor_limits.v_mx=20,40",
+            "no number at soft_grasp.motor_limits.v_mx",
+        ),
+        (
+            "soft_grasp.absmc.j_hat=0.1",
+            "must be written in the scenario",
+        ),
         ("soft_grasp..v_max=1", "none empty"),
     ] {
         let out = dir.join("bad");
         let (ok, stderr) = orchestrator(&[
-            "sweep", path, "--setting", setting, "--out", out.to_str().unwrap(),
+            "sweep",
+            path,
+            "--setting",
+            setting,
+            "--out",
+            out.to_str().unwrap(),
         ]);
         assert!(!ok && stderr.contains(needle), "{setting}: {stderr}");
         assert!(!out.join("sweep.csv").exists(), "nothing ran");
@@ -190,7 +222,10 @@ fn a_torque_by_speed_grid_writes_ratios_and_a_heatmap_and_bad_settings_run_nothi
     let png = std::fs::read(out.join("heatmap.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
     let table = sweep::frontier_table(&summary, "base_rate_p2p", 2.0).unwrap();
-    assert!(table.contains("| 10 | 20 |"), "every ratio is below 2: {table}");
+    assert!(
+        table.contains("| 10 | 20 |"),
+        "every ratio is below 2: {table}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -227,8 +262,15 @@ fn the_rebuilt_reference_is_the_one_absmc_tracked() {
     let dt = scenario.experiment.step;
     for (m, motor) in fig.motors.iter().enumerate() {
         let i = m + 1;
-        let (time, theta, rate) = (col("time"), col(&format!("theta_r[{i}]")), col(&format!("theta_r_dot[{i}]")));
-        let (target, torque) = (col(&format!("cmd.theta_r_desired[{i}]")), col(&format!("cmd.tau_r[{i}]")));
+        let (time, theta, rate) = (
+            col("time"),
+            col(&format!("theta_r[{i}]")),
+            col(&format!("theta_r_dot[{i}]")),
+        );
+        let (target, torque) = (
+            col(&format!("cmd.theta_r_desired[{i}]")),
+            col(&format!("cmd.tau_r[{i}]")),
+        );
         let mut replay = controller::absmc::Absmc::new(absmc.clone()).unwrap();
         let mut j = 0;
         for k in 0..time.len() - 1 {
@@ -237,7 +279,11 @@ fn the_rebuilt_reference_is_the_one_absmc_tracked() {
             if time[k] >= 2.0 {
                 let rebuilt = motor.reference[j];
                 let own = replay.last_terms().reference.theta;
-                assert!((rebuilt - own).abs() < 1e-9, "t = {}: {rebuilt} vs {own}", time[k]);
+                assert!(
+                    (rebuilt - own).abs() < 1e-9,
+                    "t = {}: {rebuilt} vs {own}",
+                    time[k]
+                );
                 j += 1;
             }
         }

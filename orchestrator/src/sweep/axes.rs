@@ -225,7 +225,9 @@ fn parse_target(spec: &str, text: &str, default: AxisKind) -> Result<Target, Swe
         AxisKind::Setting if name.split('.').any(|s| s.trim().is_empty()) => {
             return Err(bad("a settings path is dot-separated keys, none empty"))
         }
-        AxisKind::Setting if name.split('.').next() == Some(crate::controller_settings::MISMATCH) => {
+        AxisKind::Setting
+            if name.split('.').next() == Some(crate::controller_settings::MISMATCH) =>
+        {
             return Err(bad(
                 "the mismatch table is the orchestrator's: sweep it with mismatch:NAME",
             ))

@@ -122,14 +122,25 @@ fn geometric_ranges_include_both_ends_and_draw_log_uniformly() {
     assert_eq!(a.describe()["range"]["ratio"], 2.0);
     // Six log-spaced points from 10 to 160: the ratio 16^(1/5), the end within the tolerance.
     let r = 16f64.powf(0.2);
-    let six = Axis::parse(&format!("x=10:160:*{r}"), AxisKind::Plant).unwrap().grid();
+    let six = Axis::parse(&format!("x=10:160:*{r}"), AxisKind::Plant)
+        .unwrap()
+        .grid();
     assert_eq!(six.len(), 6);
     assert!((six[5] - 160.0).abs() < 1e-9);
-    for bad in ["x=0:10:*2", "x=10:1:*2", "x=1:10:*1", "x=1:10:*0.5", "x=-1:10:*2"] {
-        assert!(matches!(
-            Axis::parse(bad, AxisKind::Plant),
-            Err(SweepError::Geometric { .. })
-        ), "{bad}");
+    for bad in [
+        "x=0:10:*2",
+        "x=10:1:*2",
+        "x=1:10:*1",
+        "x=1:10:*0.5",
+        "x=-1:10:*2",
+    ] {
+        assert!(
+            matches!(
+                Axis::parse(bad, AxisKind::Plant),
+                Err(SweepError::Geometric { .. })
+            ),
+            "{bad}"
+        );
     }
     // Log-uniform: about half the draws below the geometric mean 40, none outside the range.
     let draws = plan(&[a], Some(4000), 3);

@@ -46,12 +46,11 @@ fn direction(
             let (x, y) = if row_axis == 0 { (*r, a) } else { (a, *r) };
             ratio_at(summary, policy, metric, x, y)
         };
-        let ratios: Vec<(f64, f64)> = along
-            .iter()
-            .filter_map(|a| Some((*a, at(*a)?)))
-            .collect();
+        let ratios: Vec<(f64, f64)> = along.iter().filter_map(|a| Some((*a, at(*a)?))).collect();
         let best = ratios.iter().min_by(|p, q| p.1.total_cmp(&q.1));
-        let best = best.map_or("no run".to_string(), |(a, v)| format!("{v:.3} ({})", number(*a)));
+        let best = best.map_or("no run".to_string(), |(a, v)| {
+            format!("{v:.3} ({})", number(*a))
+        });
         match ratios.iter().find(|(_, v)| *v <= threshold) {
             Some((a, v)) => writeln!(
                 out,
@@ -145,24 +144,34 @@ mod tests {
         ] {
             assert!(lines.contains(&row), "{row} not in\n{table}");
         }
-        assert_eq!(lines.iter().filter(|l| l.starts_with("| ")).count(), 2 * (1 + 3));
+        assert_eq!(
+            lines.iter().filter(|l| l.starts_with("| ")).count(),
+            2 * (1 + 3)
+        );
         // A threshold below every ratio: not reached anywhere.
         let none = frontier_table(&synthetic(), "base_rate_p2p", 0.4).unwrap();
         assert_eq!(none.matches("not reached").count(), 6, "{none}");
         // joint_rate_rms is 1 everywhere: reached everywhere at threshold 1, at the smallest value.
         let flat = frontier_table(&synthetic(), "joint_rate_rms", 1.0).unwrap();
-        assert!(flat.contains("| 10 | 30 | 1.000 | 300 | 1.000 (30) |"), "{flat}");
+        assert!(
+            flat.contains("| 10 | 30 | 1.000 | 300 | 1.000 (30) |"),
+            "{flat}"
+        );
     }
 
     #[test]
     fn bad_requests_are_refused_with_the_reason() {
         let s = synthetic();
-        let e = frontier_table(&s, "base_rate", 0.6).unwrap_err().to_string();
+        let e = frontier_table(&s, "base_rate", 0.6)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("unknown metric"), "{e}");
         assert!(frontier_table(&s, "base_rate_p2p", f64::NAN).is_err());
         let mut one_axis = s.clone();
         one_axis["axes"] = json!([{"column": "peak_torque"}]);
-        let e = frontier_table(&one_axis, "base_rate_p2p", 0.6).unwrap_err().to_string();
+        let e = frontier_table(&one_axis, "base_rate_p2p", 0.6)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("two-axis grid"), "{e}");
         let mut no_fixed = s.clone();
         no_fixed["policies"] = json!(["soft-grasp"]);

@@ -43,7 +43,13 @@ pub(crate) fn axis_column(summary: &Value, k: usize) -> String {
 }
 
 /// The ratio of `policy`'s `metric` at the point with values `(x, y)`, if it ran.
-pub(crate) fn ratio_at(summary: &Value, policy: &str, metric: Metric, x: f64, y: f64) -> Option<f64> {
+pub(crate) fn ratio_at(
+    summary: &Value,
+    policy: &str,
+    metric: Metric,
+    x: f64,
+    y: f64,
+) -> Option<f64> {
     summary["points"].as_array()?.iter().find_map(|p| {
         (p["values"][0].as_f64()? == x && p["values"][1].as_f64()? == y)
             .then(|| p["ratio"][policy][metric.name()].as_f64())
@@ -61,7 +67,11 @@ pub(crate) fn compared_policies(summary: &Value) -> Option<Vec<String>> {
         .filter_map(|p| p.as_str().map(String::from))
         .collect();
     let ratio_to = super::report::RATIO_TO.to_string();
-    let others: Vec<String> = policies.iter().filter(|p| **p != ratio_to).cloned().collect();
+    let others: Vec<String> = policies
+        .iter()
+        .filter(|p| **p != ratio_to)
+        .cloned()
+        .collect();
     (two_axes && grid && policies.contains(&ratio_to) && !others.is_empty()).then_some(others)
 }
 
@@ -98,8 +108,11 @@ pub fn write_if_grid(out: &Path, summary: &Value) -> Result<Option<PathBuf>> {
         .iter()
         .flat_map(|p| METRICS.iter().map(move |m| (p, *m)))
         .collect();
-    let root = BitMapBackend::new(&path, (560 * METRICS.len() as u32, 520 * policies.len() as u32))
-        .into_drawing_area();
+    let root = BitMapBackend::new(
+        &path,
+        (560 * METRICS.len() as u32, 520 * policies.len() as u32),
+    )
+    .into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
     let areas = root.split_evenly((policies.len(), METRICS.len()));
     let (nx, ny) = (xs.len() as i32, ys.len() as i32);
@@ -116,7 +129,9 @@ pub fn write_if_grid(out: &Path, summary: &Value) -> Result<Option<PathBuf>> {
             .build_cartesian_2d((0..nx - 1).into_segmented(), (0..ny - 1).into_segmented())
             .map_err(|e| anyhow!("{e}"))?;
         let label = |values: &[f64], v: &SegmentValue<i32>| match v {
-            SegmentValue::CenterOf(i) => values.get(*i as usize).map_or(String::new(), |v| short(*v)),
+            SegmentValue::CenterOf(i) => {
+                values.get(*i as usize).map_or(String::new(), |v| short(*v))
+            }
             _ => String::new(),
         };
         chart
@@ -148,11 +163,12 @@ pub fn write_if_grid(out: &Path, summary: &Value) -> Result<Option<PathBuf>> {
                         .map_err(|e| anyhow!("{e}"))?;
                 }
                 let text = ratio.map_or("failed".to_string(), |r| format!("{r:.2}"));
-                let style = TextStyle::from(("sans-serif", 16).into_font())
-                    .pos(plotters::style::text_anchor::Pos::new(
+                let style = TextStyle::from(("sans-serif", 16).into_font()).pos(
+                    plotters::style::text_anchor::Pos::new(
                         plotters::style::text_anchor::HPos::Center,
                         plotters::style::text_anchor::VPos::Center,
-                    ));
+                    ),
+                );
                 chart
                     .draw_series([Text::new(
                         text,

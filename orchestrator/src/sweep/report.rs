@@ -113,12 +113,14 @@ pub fn points(runs: &[RunResult], policies: &[PolicyKind]) -> serde_json::Value 
     let mut by_point: BTreeMap<usize, serde_json::Value> = BTreeMap::new();
     for r in runs {
         let p = point_of(r.index, policies.len());
-        let entry = by_point.entry(p).or_insert_with(
-            || json!({"point": p, "values": r.values, "metrics": {}, "ratio": {}}),
-        );
+        let entry = by_point
+            .entry(p)
+            .or_insert_with(|| json!({"point": p, "values": r.values, "metrics": {}, "ratio": {}}));
         let Ok(m) = &r.metrics else { continue };
-        let metrics: serde_json::Map<_, _> =
-            m.iter().map(|(k, v)| (k.name().to_string(), json!(v))).collect();
+        let metrics: serde_json::Map<_, _> = m
+            .iter()
+            .map(|(k, v)| (k.name().to_string(), json!(v)))
+            .collect();
         entry["metrics"][r.policy.to_string()] = json!(metrics);
         if let Some(b) = base.get(&p) {
             let ratios: serde_json::Map<_, _> = ratio(m, b)

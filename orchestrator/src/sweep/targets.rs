@@ -127,7 +127,8 @@ pub fn apply(
                     let kind = kinds
                         .get(&t.name)
                         .ok_or_else(|| anyhow!("{} was not checked", t.name))?;
-                    case.parameters.insert(t.name.clone(), typed(*kind, &t.name, v)?);
+                    case.parameters
+                        .insert(t.name.clone(), typed(*kind, &t.name, v)?);
                 }
                 AxisKind::Setting => set_setting(&mut case.controller.settings, &t.name, v)?,
                 AxisKind::Mismatch => {
@@ -221,12 +222,32 @@ mod tests {
     fn unknown_targets_and_unfit_values_are_refused_before_any_run() {
         let s = scenario();
         for (spec, kind, needle) in [
-            ("soft_grasp.motor_limits.tau_mx=1", AxisKind::Setting, "no number at soft_grasp.motor_limits.tau_mx"),
-            ("soft_grasp.motor_limits=1", AxisKind::Setting, "no number at"),
-            ("soft_grasp.absmc.j_hat=1", AxisKind::Setting, "must be written in the scenario"),
-            ("soft_grasp.motor_limits.v_max=20.5", AxisKind::Setting, "integer"),
+            (
+                "soft_grasp.motor_limits.tau_mx=1",
+                AxisKind::Setting,
+                "no number at soft_grasp.motor_limits.tau_mx",
+            ),
+            (
+                "soft_grasp.motor_limits=1",
+                AxisKind::Setting,
+                "no number at",
+            ),
+            (
+                "soft_grasp.absmc.j_hat=1",
+                AxisKind::Setting,
+                "must be written in the scenario",
+            ),
+            (
+                "soft_grasp.motor_limits.v_max=20.5",
+                AxisKind::Setting,
+                "integer",
+            ),
             ("joint[3].tau_r_max=1", AxisKind::Plant, "no variable"),
-            ("joint[1].tau_r_max+joint[1].tau_r_max=1", AxisKind::Plant, "swept twice"),
+            (
+                "joint[1].tau_r_max+joint[1].tau_r_max=1",
+                AxisKind::Plant,
+                "swept twice",
+            ),
         ] {
             let axes = [Axis::parse(spec, kind).unwrap()];
             let err = format!("{:#}", check(&axes, &s, &vars()).unwrap_err());
