@@ -16,7 +16,7 @@ fn number(v: f64) -> String {
     if v == v.round() && v.abs() < 1e6 {
         format!("{v:.0}")
     } else {
-        format!("{v:.4}")
+        format!("{v}")
     }
 }
 
