@@ -42,6 +42,8 @@ pub struct Measured<'a> {
     ran: BTreeMap<String, Ran>,
     /// benchmark.json and speed.json, by benchmark
     benchmarks: BTreeMap<String, (serde_json::Value, serde_json::Value)>,
+    /// sweep.json and the wall time, by sweep
+    sweeps: BTreeMap<String, (serde_json::Value, f64)>,
     command: String,
     limited: Option<usize>,
 }
@@ -148,6 +150,12 @@ impl Measured<'_> {
         Ok((lo, hi))
     }
 
+    fn sweep(&self, name: &str) -> Result<&(serde_json::Value, f64)> {
+        self.sweeps
+            .get(name)
+            .ok_or_else(|| anyhow!("no sweep {name:?} in the spec"))
+    }
+
     fn figure(&self, experiment: &str, file: &str, alt: &str) -> Result<String> {
         let source = self.ran(experiment)?.dir.join(file);
         if !source.is_file() {
@@ -156,13 +164,52 @@ impl Measured<'_> {
                 source.display()
             );
         }
-        let name = format!("{experiment}-{file}");
+        self.copy_figure(&source, &format!("{experiment}-{file}"), alt)
+    }
+
+    /// Copies `source` into the page's images as `name`; the Markdown that shows it.
+    fn copy_figure(&self, source: &Path, name: &str, alt: &str) -> Result<String> {
+        if !source.is_file() {
+            bail!("{} was not written", source.display());
+        }
         std::fs::create_dir_all(&self.spec.images)?;
-        std::fs::copy(&source, self.spec.images.join(&name))
+        std::fs::copy(source, self.spec.images.join(name))
             .with_context(|| format!("copying {}", source.display()))?;
         let relative = relative_to(&self.spec.images, self.spec.output.parent());
         Ok(format!("![{alt}]({}/{name})", relative.display()))
     }
+}
+
+/// A row per point of a sweep: its axis values and `policy`'s ratio to fixed of `metric`.
+fn sweep_ratios(json: &serde_json::Value, policy: PolicyKind, metric: Metric) -> Result<String> {
+    let axes: Vec<String> = json["axes"]
+        .as_array()
+        .ok_or_else(|| anyhow!("sweep.json has no axes"))?
+        .iter()
+        .map(|a| a["column"].as_str().unwrap_or("?").to_string())
+        .collect();
+    let mut out = format!(
+        "| {} | `{metric}` / fixed |\n|{}\n",
+        axes.join(" | "),
+        "---|".repeat(axes.len() + 1)
+    );
+    for point in json["points"]
+        .as_array()
+        .ok_or_else(|| anyhow!("sweep.json has no points"))?
+    {
+        let values: Vec<String> = point["values"]
+            .as_array()
+            .ok_or_else(|| anyhow!("a sweep point has no values"))?
+            .iter()
+            .map(|v| v.as_f64().map(sig).unwrap_or_else(|| v.to_string()))
+            .collect();
+        let ratio = point["ratio"][policy.name()][metric.name()]
+            .as_f64()
+            .map(sig)
+            .unwrap_or_else(|| "-".into());
+        out.push_str(&format!("| {} | {ratio} |\n", values.join(" | ")));
+    }
+    Ok(out)
 }
 
 /// `path` relative to `dir` when it lies under it.
@@ -234,6 +281,55 @@ impl template::Fill for Measured<'_> {
                     bail!("usage: {{{{figure EXPERIMENT FILE ALT TEXT}}}}");
                 }
                 self.figure(args[0], args[1], &args[2..].join(" "))?
+            }
+            "frontier" => {
+                want(3, "SWEEP METRIC THRESHOLD")?;
+                let (json, _) = self.sweep(args[0])?;
+                let threshold: f64 = args[2]
+                    .parse()
+                    .map_err(|_| anyhow!("threshold {:?} is not a number", args[2]))?;
+                crate::sweep::frontier_table(json, args[1], threshold)?
+            }
+            "sweep-figure" => {
+                if args.len() < 3 {
+                    bail!("usage: {{{{sweep-figure SWEEP FILE ALT TEXT}}}}");
+                }
+                let w = self
+                    .spec
+                    .sweep(args[0])
+                    .ok_or_else(|| anyhow!("no sweep {:?} in the spec", args[0]))?;
+                self.copy_figure(&w.out.join(args[1]), &format!("sweep-{}-{}", args[0], args[1]), &args[2..].join(" "))?
+            }
+            "sweep-ratios" => {
+                want(3, "SWEEP POLICY METRIC")?;
+                let (json, _) = self.sweep(args[0])?;
+                sweep_ratios(json, policy(args[1])?, metric(args[2])?)?
+            }
+            "sweep-wall" => {
+                want(1, "SWEEP")?;
+                format!("{:.1} s", self.sweep(args[0])?.1)
+            }
+            "fig9" => {
+                want(3, "EXPERIMENT POLICY FROM_S")?;
+                let from: f64 = args[2]
+                    .parse()
+                    .map_err(|_| anyhow!("from {:?} is not a number", args[2]))?;
+                let p = policy(args[1])?;
+                let ran = self.ran(args[0])?;
+                let case = ran
+                    .cases
+                    .get(&p)
+                    .ok_or_else(|| anyhow!("experiment {:?} does not run {p}", args[0]))?;
+                let bandwidth = crate::fig9::reference_bandwidth(&ran.scenario, p)?;
+                let fig = crate::fig9::fig9(&case.trajectory, from, bandwidth)?;
+                let plot = ran.dir.join(format!("fig9-{p}.png"));
+                fig.plot(&plot)?;
+                let image = self.copy_figure(
+                    &plot,
+                    &format!("{}-fig9-{p}.png", args[0]),
+                    "adjustment-motor tracking, error and torque (fig. 9)",
+                )?;
+                format!("{}\n{image}", fig.table().trim_end())
             }
             "command" => {
                 want(0, "")?;
@@ -340,6 +436,29 @@ impl template::Fill for Check<'_> {
                     None => bail!("no experiment {:?} in the spec", args[0]),
                 }
             }
+            "frontier" | "sweep-figure" | "sweep-wall" | "sweep-ratios" => {
+                if args.is_empty() || spec.sweep(args[0]).is_none() {
+                    bail!("no sweep {:?} in the spec", args.first().unwrap_or(&""));
+                }
+                match kind {
+                    "frontier" => {
+                        n(3, "SWEEP METRIC THRESHOLD")?;
+                        metric(args[1])?;
+                    }
+                    "sweep-wall" => n(1, "SWEEP")?,
+                    "sweep-ratios" => {
+                        n(3, "SWEEP POLICY METRIC")?;
+                        policy(args[1])?;
+                        metric(args[2])?;
+                    }
+                    _ if args.len() < 3 => bail!("usage: {{{{sweep-figure SWEEP FILE ALT TEXT}}}}"),
+                    _ => {}
+                }
+            }
+            "fig9" => {
+                n(3, "EXPERIMENT POLICY FROM_S")?;
+                runs(args[0], args[1])?;
+            }
             "command" => n(0, "")?,
             other => bail!("unknown placeholder {other:?}"),
         }
@@ -405,10 +524,39 @@ pub fn run(spec_path: &Path, options: &ResultsOptions) -> Result<PathBuf> {
             .ok_or_else(|| anyhow!("benchmark {:?} wrote no summary", b.name))?;
         benchmarks.insert(b.name.clone(), (summary, outcome.speed));
     }
+    let mut sweeps = BTreeMap::new();
+    for w in &spec.sweeps {
+        use crate::sweep::{Axis, AxisKind};
+        let mut axes = vec![];
+        for p in &w.params {
+            axes.push(Axis::parse(p, AxisKind::Plant)?);
+        }
+        for p in &w.settings {
+            axes.push(Axis::parse(p, AxisKind::Setting)?);
+        }
+        eprintln!("sweep {:?} into {}", w.name, w.out.display());
+        let outcome = crate::sweep::run(
+            &w.scenario,
+            &crate::sweep::SweepOptions {
+                axes,
+                samples: None,
+                seed: None,
+                policies: w.policies.clone(),
+                workers: Some(options.workers),
+                net: Network::default(),
+                out: w.out.clone(),
+                show_progress: false,
+                shard: crate::shard::Shard::ALL,
+            },
+        )
+        .with_context(|| format!("sweep {:?}", w.name))?;
+        sweeps.insert(w.name.clone(), (outcome.summary, outcome.wall_s));
+    }
     let mut measured = Measured {
         spec: &spec,
         ran,
         benchmarks,
+        sweeps,
         command: options.command.clone(),
         limited: options.benchmark_limit,
     };

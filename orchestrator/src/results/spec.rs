@@ -29,9 +29,32 @@ pub struct Spec {
     /// the held-out benchmark and its variants
     #[serde(default, rename = "benchmark")]
     pub benchmarks: Vec<BenchmarkSpec>,
+    /// the sweeps (`orchestrator sweep`), for `{{frontier ...}}` and `{{sweep-figure ...}}`
+    #[serde(default, rename = "sweep")]
+    pub sweeps: Vec<SweepSpec>,
     /// the tables
     #[serde(default, rename = "table")]
     pub tables: Vec<TableSpec>,
+}
+
+/// `orchestrator sweep` on a scenario: its axes as on the command line.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepSpec {
+    /// its name in placeholders
+    pub name: String,
+    /// the scenario file
+    pub scenario: PathBuf,
+    /// `--param` axes
+    #[serde(default)]
+    pub params: Vec<String>,
+    /// `--setting` axes
+    #[serde(default)]
+    pub settings: Vec<String>,
+    /// the policies of every point; fixed among them
+    pub policies: Vec<PolicyKind>,
+    /// its output directory
+    pub out: PathBuf,
 }
 
 /// A block of another file (the README's headline), between `<!-- begin results:NAME -->` and
@@ -177,8 +200,17 @@ impl Spec {
             join(&mut b.suite);
             join(&mut b.out);
         }
+        for w in &mut spec.sweeps {
+            join(&mut w.scenario);
+            join(&mut w.out);
+        }
         spec.check().with_context(|| format!("{}", path.display()))?;
         Ok(spec)
+    }
+
+    /// The sweep named `name`.
+    pub fn sweep(&self, name: &str) -> Option<&SweepSpec> {
+        self.sweeps.iter().find(|w| w.name == name)
     }
 
     /// The benchmark named `name`.
@@ -230,6 +262,23 @@ impl Spec {
             }
             crate::benchmark::check_policies(&b.policies)
                 .with_context(|| format!("benchmark {:?}", b.name))?;
+        }
+        let mut sweeps = BTreeSet::new();
+        for w in &self.sweeps {
+            if !sweeps.insert(w.name.as_str()) {
+                bail!("sweep {:?} is defined twice", w.name);
+            }
+            if !w.policies.contains(&PolicyKind::Fixed) {
+                bail!("sweep {:?}: its policies must include fixed", w.name);
+            }
+            for p in &w.params {
+                crate::sweep::Axis::parse(p, crate::sweep::AxisKind::Plant)
+                    .with_context(|| format!("sweep {:?}", w.name))?;
+            }
+            for p in &w.settings {
+                crate::sweep::Axis::parse(p, crate::sweep::AxisKind::Setting)
+                    .with_context(|| format!("sweep {:?}", w.name))?;
+            }
         }
         let mut tables = BTreeSet::new();
         for t in &self.tables {
