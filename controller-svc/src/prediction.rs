@@ -110,7 +110,11 @@ mod tests {
         for i in 0..2 {
             let (q, qd) = (y[lay.q(i)], y[lay.qd(i)]);
             assert!((q - out.q[i]).abs() < 1e-8, "q[{i}] {q} vs {}", out.q[i]);
-            assert!((qd - out.qd[i]).abs() < 1e-7, "qd[{i}] {qd} vs {}", out.qd[i]);
+            assert!(
+                (qd - out.qd[i]).abs() < 1e-7,
+                "qd[{i}] {qd} vs {}",
+                out.qd[i]
+            );
         }
         let moved = (y[lay.qd(0)] - measured.qd[0]).abs();
         assert!(moved > 1e-4, "the prediction must move the state: {moved}");
@@ -163,6 +167,9 @@ mod tests {
             truth.advance(dt).unwrap();
         }
         assert!(differed > 0, "the prediction never changed a decision");
-        assert!(differed < 50, "the prediction changed {differed} of 100 decisions");
+        assert!(
+            differed < 50,
+            "the prediction changed {differed} of 100 decisions"
+        );
     }
 }

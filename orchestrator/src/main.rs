@@ -487,14 +487,10 @@ fn run(cli: Cli) -> Result<()> {
             workers,
             benchmark_limit,
         } => {
-            let command: Vec<String> = std::env::args()
-                .skip(1)
-                .map(|a| a.to_string())
-                .collect();
+            let command: Vec<String> = std::env::args().skip(1).map(|a| a.to_string()).collect();
             let options = orchestrator::results::ResultsOptions {
-                workers: workers.unwrap_or_else(|| {
-                    std::thread::available_parallelism().map_or(2, |n| n.get())
-                }),
+                workers: workers
+                    .unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get())),
                 benchmark_limit,
                 command: format!("orchestrator {}", command.join(" ")),
             };

@@ -172,7 +172,11 @@ fn results_writes_the_page_the_block_and_the_figures_from_what_it_ran() {
     inputs(&dir);
     std::fs::write(dir.join("spec.toml"), SPEC).unwrap();
     std::fs::write(dir.join("page.md.in"), PAGE).unwrap();
-    std::fs::write(dir.join("head.md.in"), "R {{ratio e switching joint_rate_rms}}\n").unwrap();
+    std::fs::write(
+        dir.join("head.md.in"),
+        "R {{ratio e switching joint_rate_rms}}\n",
+    )
+    .unwrap();
     std::fs::write(
         dir.join("README.md"),
         "top\n<!-- begin results:head -->\nold\n<!-- end results:head -->\nbottom\n",
@@ -216,7 +220,10 @@ fn results_writes_the_page_the_block_and_the_figures_from_what_it_ran() {
         .collect();
     ratios.sort_by(|a, b| a.partial_cmp(b).unwrap());
     assert_eq!(ratios.len(), 3);
-    assert!(close(field(&page, "BENCH"), ratios[1]), "{page}\n{ratios:?}");
+    assert!(
+        close(field(&page, "BENCH"), ratios[1]),
+        "{page}\n{ratios:?}"
+    );
 
     // Tables: a row per policy / experiment, and the figure copied beside the page.
     assert!(page.contains("| `switching` |"), "{page}");
@@ -243,8 +250,14 @@ fn results_writes_the_page_the_block_and_the_figures_from_what_it_ran() {
         .parse()
         .unwrap();
     assert!(close(got, want), "{readme}");
-    assert!(readme.starts_with("top\n<!-- begin results:head -->\nR "), "{readme}");
-    assert!(readme.ends_with("<!-- end results:head -->\nbottom\n"), "{readme}");
+    assert!(
+        readme.starts_with("top\n<!-- begin results:head -->\nR "),
+        "{readme}"
+    );
+    assert!(
+        readme.ends_with("<!-- end results:head -->\nbottom\n"),
+        "{readme}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -270,7 +283,10 @@ fn bad_specs_and_templates_are_refused_and_the_old_page_is_kept() {
         stderr
     };
     // A table that names no experiment: refused before any run.
-    let bad_table = SPEC.replace("experiment = \"e\"\nmetrics", "experiment = \"nope\"\nmetrics");
+    let bad_table = SPEC.replace(
+        "experiment = \"e\"\nmetrics",
+        "experiment = \"nope\"\nmetrics",
+    );
     let e = run(&bad_table, PAGE);
     assert!(e.contains("no experiment \"nope\""), "{e}");
     // A TOML error names the line.

@@ -41,8 +41,8 @@ pub fn scenario_of(e: &Experiment) -> Result<Scenario> {
         toml::from_str(&text).with_context(|| format!("{}", path.display()))?;
     merge(&mut table, &e.set);
     let merged = toml::to_string(&table)?;
-    let scenario = Scenario::parse(&merged, path)
-        .map_err(|err| anyhow!("experiment {:?}: {err}", e.name))?;
+    let scenario =
+        Scenario::parse(&merged, path).map_err(|err| anyhow!("experiment {:?}: {err}", e.name))?;
     crate::controller_settings::for_run(&scenario, &BTreeMap::new())
         .with_context(|| format!("experiment {:?}", e.name))?;
     Ok(scenario)
@@ -100,7 +100,10 @@ pub fn run_all(
         }
     });
     let mut by_experiment: BTreeMap<usize, BTreeMap<PolicyKind, Case>> = BTreeMap::new();
-    for (i, policy, case) in done.into_inner().map_err(|_| anyhow!("a worker panicked"))? {
+    for (i, policy, case) in done
+        .into_inner()
+        .map_err(|_| anyhow!("a worker panicked"))?
+    {
         by_experiment.entry(i).or_default().insert(policy, case?);
     }
     let mut out = BTreeMap::new();

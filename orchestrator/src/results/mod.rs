@@ -95,7 +95,11 @@ impl Measured<'_> {
         };
         let fixed = self.value(base, PolicyKind::Fixed, metric)?;
         let value = self.value(experiment, policy, metric)?;
-        Ok(if fixed == 0.0 { f64::NAN } else { value / fixed })
+        Ok(if fixed == 0.0 {
+            f64::NAN
+        } else {
+            value / fixed
+        })
     }
 
     fn benchmark(&self, name: &str) -> Result<&(serde_json::Value, serde_json::Value)> {
@@ -298,7 +302,11 @@ impl template::Fill for Measured<'_> {
                     .spec
                     .sweep(args[0])
                     .ok_or_else(|| anyhow!("no sweep {:?} in the spec", args[0]))?;
-                self.copy_figure(&w.out.join(args[1]), &format!("sweep-{}-{}", args[0], args[1]), &args[2..].join(" "))?
+                self.copy_figure(
+                    &w.out.join(args[1]),
+                    &format!("sweep-{}-{}", args[0], args[1]),
+                    &args[2..].join(" "),
+                )?
             }
             "sweep-ratios" => {
                 want(3, "SWEEP POLICY METRIC")?;
@@ -493,7 +501,10 @@ pub fn run(spec_path: &Path, options: &ResultsOptions) -> Result<PathBuf> {
         let out = match options.benchmark_limit {
             Some(n) => b.out.with_file_name(format!(
                 "{}-limit{n}",
-                b.out.file_name().and_then(|n| n.to_str()).unwrap_or("benchmark")
+                b.out
+                    .file_name()
+                    .and_then(|n| n.to_str())
+                    .unwrap_or("benchmark")
             )),
             None => b.out.clone(),
         };

@@ -204,7 +204,8 @@ impl Spec {
             join(&mut w.scenario);
             join(&mut w.out);
         }
-        spec.check().with_context(|| format!("{}", path.display()))?;
+        spec.check()
+            .with_context(|| format!("{}", path.display()))?;
         Ok(spec)
     }
 
@@ -232,7 +233,10 @@ impl Spec {
                     .chars()
                     .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
             {
-                bail!("experiment {:?}: a name is letters, digits, - and _", e.name);
+                bail!(
+                    "experiment {:?}: a name is letters, digits, - and _",
+                    e.name
+                );
             }
             if !names.insert(e.name.as_str()) {
                 bail!("experiment {:?} is defined twice", e.name);
@@ -286,9 +290,9 @@ impl Spec {
                 bail!("table {:?} is defined twice", t.name());
             }
             let policy_of = |experiment: &str, policy: PolicyKind| -> Result<()> {
-                let e = self.experiment(experiment).ok_or_else(|| {
-                    anyhow!("table {:?}: no experiment {experiment:?}", t.name())
-                })?;
+                let e = self
+                    .experiment(experiment)
+                    .ok_or_else(|| anyhow!("table {:?}: no experiment {experiment:?}", t.name()))?;
                 if !e.policies.contains(&policy) {
                     bail!(
                         "table {:?}: experiment {experiment:?} does not run {policy}",

@@ -23,14 +23,23 @@ pub fn render(name: &str, text: &str, fill: &mut dyn Fill) -> Result<String> {
         let close = after
             .find("}}")
             .filter(|&c| !after[..c].contains('\n'))
-            .ok_or_else(|| anyhow!("{name}, line {}: {{{{ without }}}} on its line", line_of(at)))?;
+            .ok_or_else(|| {
+                anyhow!(
+                    "{name}, line {}: {{{{ without }}}} on its line",
+                    line_of(at)
+                )
+            })?;
         let words: Vec<&str> = after[..close].split_whitespace().collect();
         let (kind, args) = words
             .split_first()
             .ok_or_else(|| anyhow!("{name}, line {}: empty placeholder {{{{}}}}", line_of(at)))?;
-        let filled = fill
-            .fill(kind, args)
-            .map_err(|e| anyhow!("{name}, line {}: {{{{{}}}}}: {e:#}", line_of(at), words.join(" ")))?;
+        let filled = fill.fill(kind, args).map_err(|e| {
+            anyhow!(
+                "{name}, line {}: {{{{{}}}}}: {e:#}",
+                line_of(at),
+                words.join(" ")
+            )
+        })?;
         out.push_str(&filled);
         rest = &after[close + 2..];
     }
@@ -90,7 +99,10 @@ mod tests {
         let e = render("t", "x\n\nz {{up a\n}}", &mut Echo).unwrap_err();
         assert!(format!("{e}").contains("line 3"), "{e}");
         let e = render("t", "{{nope}}", &mut Echo).unwrap_err();
-        assert!(format!("{e:#}").contains("unknown placeholder \"nope\""), "{e:#}");
+        assert!(
+            format!("{e:#}").contains("unknown placeholder \"nope\""),
+            "{e:#}"
+        );
         assert!(render("t", "{{  }}", &mut Echo).is_err());
     }
 
