@@ -246,7 +246,7 @@ fn scenario_i_is_a_pure_function_of_the_suite_seed_and_i() {
         let mismatch = case.scenario.controller.settings["mismatch"]
             .as_table()
             .unwrap();
-        assert_eq!(mismatch.len(), 26);
+        assert_eq!(mismatch.len(), 24); // every physical parameter but the stiffness stops
         let ks = mismatch["vsj.ks"].as_float().unwrap();
         assert!((0.8..=1.2).contains(&ks) && ks == d["mismatch.vsj.ks"]);
     }
