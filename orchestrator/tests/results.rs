@@ -133,16 +133,20 @@ fn p2p_after_contact(csv: &Path) -> f64 {
     let header: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
     let col = |name: &str| header.iter().position(|h| h == name).unwrap();
     let (t, omega, contact) = (col("time"), col("base.omega"), col("contact"));
-    let rows: Vec<Vec<f64>> = reader
+    // [time, base.omega, contact] of each row (other columns may be empty).
+    let rows: Vec<[f64; 3]> = reader
         .records()
-        .map(|r| r.unwrap().iter().map(|c| c.parse().unwrap()).collect())
+        .map(|r| {
+            let r = r.unwrap();
+            [t, omega, contact].map(|c| r[c].parse().unwrap())
+        })
         .collect();
-    let last = rows.iter().rposition(|r| r[contact] != 0.0).unwrap();
-    let end = rows[last + 1][t];
+    let last = rows.iter().rposition(|r| r[2] != 0.0).unwrap();
+    let end = rows[last + 1][0];
     let after: Vec<f64> = rows
         .iter()
-        .filter(|r| r[t] >= end - 1e-12)
-        .map(|r| r[omega])
+        .filter(|r| r[0] >= end - 1e-12)
+        .map(|r| r[1])
         .collect();
     let max = after.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
     let min = after.iter().cloned().fold(f64::INFINITY, f64::min);
@@ -291,7 +295,7 @@ fn bad_specs_and_templates_are_refused_and_the_old_page_is_kept() {
     assert!(e.contains("no experiment \"nope\""), "{e}");
     // A TOML error names the line.
     let e = run(&SPEC.replace("plots = true", "plots = yes"), PAGE);
-    assert!(e.contains("spec.toml, line 17"), "{e}");
+    assert!(e.contains("spec.toml, line 16"), "{e}");
     // An experiment without fixed nor a baseline.
     let e = run(&SPEC.replace("baseline = \"e\"\n", ""), PAGE);
     assert!(e.contains("must include fixed"), "{e}");
