@@ -25,16 +25,17 @@ use zenoh::Wait;
 
 const RUNS: usize = 100;
 
-/// The RSS a second wave of 100 new run ids may add to the first's, KiB: 20 KiB a run. A run's whole
+/// The RSS a second wave of 100 new run ids may add to the first's, KiB: 40 KiB a run. A run's whole
 /// state is 5.7 KiB (controller-svc's `state_memory` test, which also shows that freeing returns all of
-/// it), so this catches a leak of 3.5 times that per run, such as per-run Zenoh or queue state kept
+/// it), so this catches a leak of 7 times that per run, such as per-run Zenoh or queue state kept
 /// after the run; a leak of the run state itself is caught exactly by the active-run count. The growth
-/// measured between two identical waves on this host was 70 KiB to 1 MiB (allocator and Zenoh
-/// buffers).
+/// measured between two identical waves on this host was 70 KiB to 1 MiB, but 2840 KiB once in CI,
+/// where the RSS after wave 1 itself was 2.7 MiB below its usual value (20356 KiB against 23100-23160
+/// KiB in the runs around it): the first wave's reading, not a leak, so the bound is 4 MiB.
+const RSS_GROWTH_BOUND_KIB: u64 = 4096;
+
 /// The heading from which VSJ_LOAD_REPORT's file is written by hand and kept when regenerated.
 const BY_HAND: &str = "## Measured by hand";
-
-const RSS_GROWTH_BOUND_KIB: u64 = 2048;
 
 fn scenario_text(i: usize) -> String {
     let fmu = root().join("target/fmu/vsj_space_manipulator.fmu");
