@@ -51,13 +51,14 @@ pub fn scenario_of(e: &Experiment) -> Result<Scenario> {
 /// Runs every experiment's policies, `workers` at a time, into `runs/<experiment>/<policy>/`, and
 /// writes each experiment's `summary.json` (and plots when asked). `progress` gets a line per
 /// finished case. The first failure stops the generator: a results page is written whole or not.
+/// `scenarios` are the experiments' own, from [`scenario_of`].
 pub fn run_all(
     experiments: &[Experiment],
+    scenarios: Vec<Scenario>,
     runs: &Path,
     workers: usize,
     progress: &(dyn Fn(&str) + Sync),
 ) -> Result<BTreeMap<String, Ran>> {
-    let scenarios: Vec<Scenario> = experiments.iter().map(scenario_of).collect::<Result<_>>()?;
     let jobs: Vec<(usize, PolicyKind)> = experiments
         .iter()
         .enumerate()

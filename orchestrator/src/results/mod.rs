@@ -488,10 +488,21 @@ pub fn run(spec_path: &Path, options: &ResultsOptions) -> Result<PathBuf> {
                 .with_context(|| format!("reading {}", b.template.display()))
         })
         .collect::<Result<_>>()?;
-    // Every placeholder and block marker checked before the first run.
+    // Every scenario, placeholder and block marker checked before the first run.
+    let scenarios = spec
+        .experiments
+        .iter()
+        .map(experiments::scenario_of)
+        .collect::<Result<Vec<_>>>()?;
     render_all(&spec, &template_text, &blocks, &mut Check(&spec))?;
     let progress = |line: &str| eprintln!("{line}");
-    let ran = experiments::run_all(&spec.experiments, &spec.runs, options.workers, &progress)?;
+    let ran = experiments::run_all(
+        &spec.experiments,
+        scenarios,
+        &spec.runs,
+        options.workers,
+        &progress,
+    )?;
     let mut benchmarks = BTreeMap::new();
     for b in &spec.benchmarks {
         let limit = match (b.limit, options.benchmark_limit) {
