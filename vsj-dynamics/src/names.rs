@@ -37,10 +37,8 @@ fn indexed<'a>(name: &'a str, prefix: &str, n: usize) -> Option<(usize, &'a str)
     let tail = name.strip_prefix(prefix)?.strip_prefix('[')?;
     let (index, rest) = tail.split_once(']')?;
     let i: usize = index.parse().ok()?;
-    (1..=n)
-        .contains(&i)
-        .then_some((i - 1, rest))
-        .filter(|_| !index.starts_with('0') && !index.starts_with('+'))
+    let canonical = !index.starts_with('0') && !index.starts_with('+');
+    ((1..=n).contains(&i) && canonical).then(|| (i - 1, rest))
 }
 
 impl Params {
@@ -128,7 +126,7 @@ impl Params {
         }
         for i in 1..=self.joints.len() {
             names.extend(
-                ["N", "Jd", "phid", "Jr", "phir", "tau_r_max"].map(|f| format!("joint[{i}].{f}")),
+                ["N", "Jd", "phid", "Jr", "phir"].map(|f| format!("joint[{i}].{f}")),
             );
         }
         names.extend(["vsj.L", "vsj.ks", "vsj.lead", "vsj.k_min", "vsj.k_max"].map(String::from));
@@ -136,6 +134,8 @@ impl Params {
         names.extend((1..=self.init.k.len()).map(|i| format!("init.k[{i}]")));
         names.extend((1..=self.init.q.len()).map(|i| format!("init.q[{i}]")));
         names.extend(["init.base_theta", "stiffness_mode", "solver.max_step"].map(String::from));
+        // Added after the others (value references 83-84), so the older references keep their order.
+        names.extend((1..=self.joints.len()).map(|i| format!("joint[{i}].tau_r_max")));
         names
     }
 }
