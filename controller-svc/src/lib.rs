@@ -8,6 +8,8 @@
 //! - [`policy`]: the [`policy::Policy`] trait, the soft-grasp policy (CDEOLOC online, warm-started) and the
 //!   fixed-stiffness baseline;
 //! - [`switching`]: the semi-active switching law as a policy of its own (the soft-grasp ablation);
+//! - [`motor`]: the motor-mode policies that drive the adjustment motors themselves (softest, a bang-bang
+//!   torque law with an optional phase lead, and CDEOLOC planning the motor torque profile);
 //! - [`simulation`]: a policy in lockstep with the in-process physics crate, and a one-motor ABSMC rig, the
 //!   reference loops of the tests, examples and benchmarks;
 //! - [`bench_cli`]: the `optimize-bench` tool behind the binary;
@@ -20,6 +22,7 @@
 
 pub mod absmc;
 pub mod bench_cli;
+pub mod motor;
 pub mod policy;
 pub mod rollout;
 pub mod service;

@@ -26,10 +26,11 @@ struct Cli {
     run_prefix: Option<String>,
     #[command(flatten)]
     zenoh: vsj_zenoh::ZenohArgs,
-    /// policy and optimiser settings (TOML: [soft_grasp], [fixed])
+    /// policy and optimiser settings (TOML: [soft_grasp], [fixed], [motor])
     #[arg(long)]
     config: Option<std::path::PathBuf>,
-    /// the policy of every run without per-run settings: fixed, switching, cdeoloc-held or soft-grasp
+    /// the policy of every run without per-run settings: fixed, switching, cdeoloc-held, soft-grasp,
+    /// or (with soft_grasp.mode = "motor") softest, motor-bang-bang, motor-plan
     #[arg(long, default_value = "soft-grasp")]
     policy: PolicyKind,
     /// largest step request accepted, bytes; larger ones are refused with code `length`

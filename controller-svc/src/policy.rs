@@ -110,6 +110,12 @@ pub enum ConfigError {
         /// What it must be.
         requirement: &'static str,
     },
+    /// A policy that commands the adjustment motors was given direct-mode settings.
+    #[error("{policy} commands the adjustment motors: it needs soft_grasp.mode = \"motor\"")]
+    MotorModeOnly {
+        /// The policy's name.
+        policy: &'static str,
+    },
     /// The hold stiffness lies outside the mechanism's range.
     #[error("hold stiffness {value} N m/rad lies outside [k_min, k_max] = [{k_min}, {k_max}]")]
     HoldStiffness {
@@ -122,7 +128,7 @@ pub enum ConfigError {
     },
 }
 
-fn check(name: &'static str, value: f64, positive: bool) -> Result<(), ConfigError> {
+pub(crate) fn check(name: &'static str, value: f64, positive: bool) -> Result<(), ConfigError> {
     let ok = value.is_finite() && if positive { value > 0.0 } else { value >= 0.0 };
     if ok {
         Ok(())
@@ -283,7 +289,7 @@ impl Default for FixedStiffnessConfig {
 /// What every policy shares: the pre-impact hold, the contact latch and the stiffness actuation.
 #[derive(Clone, Debug)]
 pub(crate) struct Actuation {
-    mode: StiffnessMode,
+    pub(crate) mode: StiffnessMode,
     pub(crate) map: StiffnessMap,
     pub(crate) reduction: Vec<f64>,
     pd: PdGains,

@@ -262,26 +262,7 @@ impl StiffnessRollout {
     /// physics state), with the main-motor rotors at rest (braked). Refuses wrong lengths and non-finite
     /// values, leaving the previous start state in place.
     pub fn set_state(&mut self, measured: &PlantState) -> Result<(), StateError> {
-        let lay = self.model.layout;
-        let n = lay.n;
-        measured.validate(Some(n))?;
-        let y = &mut self.start;
-        y[0] = measured.base_x;
-        y[1] = measured.base_y;
-        y[2] = measured.base_theta;
-        let nq = lay.nq();
-        y[nq] = measured.base_vx;
-        y[nq + 1] = measured.base_vy;
-        y[nq + 2] = measured.base_omega;
-        for i in 0..n {
-            y[lay.q(i)] = measured.q[i];
-            y[lay.qd(i)] = measured.qd[i];
-            y[lay.theta_d(i)] = measured.theta_d[i];
-            y[lay.theta_d_dot(i)] = 0.0; // ideal brake
-            y[lay.theta_r(i)] = measured.theta_r[i];
-            y[lay.theta_r_dot(i)] = measured.theta_r_dot[i];
-        }
-        Ok(())
+        braked_state(&self.model, measured, &mut self.start)
     }
 
     /// Eq. (30) of the rollout with joint stiffness `k` (N m/rad, one per joint; clamped to the mechanism's
@@ -348,6 +329,32 @@ impl StiffnessRollout {
             CostAggregate::Mean => total / f64::from(steps),
         }
     }
+}
+
+
+/// The physics state `y` ([`vsj_dynamics::StateLayout`] of `model`) of a measurement, with the
+/// main-motor rotors at rest (braked): the one conversion of a wire state into the physics state,
+/// shared by every rollout. Refuses wrong lengths and non-finite values, leaving `y` as it was.
+pub fn braked_state(model: &Model, measured: &PlantState, y: &mut [f64]) -> Result<(), StateError> {
+    let lay = model.layout;
+    let n = lay.n;
+    measured.validate(Some(n))?;
+    y[0] = measured.base_x;
+    y[1] = measured.base_y;
+    y[2] = measured.base_theta;
+    let nq = lay.nq();
+    y[nq] = measured.base_vx;
+    y[nq + 1] = measured.base_vy;
+    y[nq + 2] = measured.base_omega;
+    for i in 0..n {
+        y[lay.q(i)] = measured.q[i];
+        y[lay.qd(i)] = measured.qd[i];
+        y[lay.theta_d(i)] = measured.theta_d[i];
+        y[lay.theta_d_dot(i)] = 0.0; // ideal brake
+        y[lay.theta_r(i)] = measured.theta_r[i];
+        y[lay.theta_r_dot(i)] = measured.theta_r_dot[i];
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -69,7 +69,8 @@ enum Command {
     Run {
         #[command(flatten)]
         args: RunArgs,
-        /// override the scenario's controller.policy (fixed, switching, cdeoloc-held or soft-grasp)
+        /// override the scenario's controller.policy (fixed, switching, cdeoloc-held, soft-grasp,
+        /// or, in motor mode, softest, motor-bang-bang, motor-plan)
         #[arg(long)]
         policy: Option<PolicyKind>,
     },
@@ -112,8 +113,9 @@ enum Command {
         /// seed of the draws (default: the scenario's experiment.seed)
         #[arg(long)]
         seed: Option<u64>,
-        /// a comma-separated list of policies (fixed, switching, cdeoloc-held, soft-grasp), both
-        /// (fixed,soft-grasp) or all
+        /// a comma-separated list of policies (fixed, switching, cdeoloc-held, soft-grasp, softest,
+        /// motor-bang-bang, motor-plan), both (fixed,soft-grasp), all (the first four) or motor
+        /// (fixed,softest,motor-bang-bang,soft-grasp,motor-plan)
         #[arg(long, default_value = "both")]
         policy: String,
         /// concurrent runs, and the size of the spawned controller pool (default: the number of
@@ -138,7 +140,9 @@ enum Command {
     Benchmark {
         /// suite file (TOML)
         suite: PathBuf,
-        /// the policies, comma-separated, fixed among them (default: all)
+        /// the policies, comma-separated, fixed among them (default: fixed, switching,
+        /// cdeoloc-held, soft-grasp; a motor-mode suite names its own, e.g.
+        /// fixed,softest,motor-bang-bang,soft-grasp,motor-plan)
         #[arg(long, value_delimiter = ',')]
         policies: Option<Vec<PolicyKind>>,
         /// output directory (default results/benchmark-<suite>)

@@ -138,6 +138,46 @@ fn number(row: &BTreeMap<String, String>, column: &str) -> Option<f64> {
     row[column].parse().ok()
 }
 
+/// The held-out motor-mode suite (docs/motor-policies.md): its seeds are disjoint from the direct-mode
+/// suite's and from every seed under scenarios/, its base is the full system (stiffness_mode = 0, the
+/// motor-mode settings), and it draws what held-out.toml draws.
+#[test]
+fn held_out_motor_seeds_are_disjoint() {
+    let read = |name: &str| -> orchestrator::benchmark::suite::SuiteFile {
+        toml::from_str(&std::fs::read_to_string(root().join(name)).unwrap()).unwrap()
+    };
+    let (direct, motor) = (read("benchmarks/held-out.toml"), read("benchmarks/held-out-motor.toml"));
+    let range = |f: &orchestrator::benchmark::suite::SuiteFile| {
+        f.suite.seed..f.suite.seed + f.suite.scenarios as u64
+    };
+    let (d, m) = (range(&direct), range(&motor));
+    assert!(m.end <= d.start || d.end <= m.start, "{d:?} and {m:?} overlap");
+    assert!(motor.suite.scenarios >= 24);
+    let mut tuning = vec![0u64, 1];
+    for entry in std::fs::read_dir(root().join("scenarios")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.file_name().unwrap().to_string_lossy().starts_with("benchmark-") {
+            continue;
+        }
+        let scenario: toml::Table =
+            toml::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        tuning.push(scenario["experiment"].get("seed").map_or(1, |s| s.as_integer().unwrap() as u64));
+    }
+    assert!(tuning.iter().all(|s| !m.contains(s)), "{tuning:?} in {m:?}");
+    let base: toml::Table = toml::from_str(
+        &std::fs::read_to_string(root().join("scenarios/benchmark-motor-base.toml")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(base["parameters"]["stiffness_mode"].as_integer(), Some(0));
+    let settings = &base["controller"]["settings"];
+    assert_eq!(settings["soft_grasp"]["mode"].as_str(), Some("motor"));
+    assert_eq!(settings["fixed"]["mode"].as_str(), Some("motor"));
+    assert_eq!(motor.draws.impact, direct.draws.impact);
+    assert_eq!(motor.draws.parameters, direct.draws.parameters);
+    assert_eq!(motor.mismatch.parameters, direct.mismatch.parameters);
+    assert!(motor.mismatch.enabled && motor.sensing.enabled);
+}
+
 #[test]
 fn held_out_seeds_are_disjoint_from_the_tuning_seeds() {
     let text = std::fs::read_to_string(root().join("benchmarks/held-out.toml")).unwrap();
@@ -148,8 +188,8 @@ fn held_out_seeds_are_disjoint_from_the_tuning_seeds() {
     let mut tuning = vec![0u64, 1];
     for entry in std::fs::read_dir(root().join("scenarios")).unwrap() {
         let path = entry.unwrap().path();
-        if path.file_name().unwrap() == "benchmark-base.toml" {
-            continue; // its seed is replaced by every scenario's
+        if path.file_name().unwrap().to_string_lossy().starts_with("benchmark-") {
+            continue; // a suite's base: its seed is replaced by every scenario's
         }
         let scenario: toml::Table =
             toml::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();

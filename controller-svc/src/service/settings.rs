@@ -2,7 +2,9 @@
 //! settings that arrive on `vsj/{run}/controller/settings` (additive to SPEC §3,
 //! docs/wire-format.md) and wait for the run's next `seq == 0`.
 
+use crate::motor::{MotorBangBang, MotorConfig, MotorPlan, Softest};
 use crate::policy::{FixedStiffness, FixedStiffnessConfig, Policy, SoftGrasp, SoftGraspConfig};
+use vsj_dynamics::StiffnessMode;
 use crate::rollout::RolloutTail;
 use crate::switching::SwitchingLaw;
 use anyhow::{anyhow, Context, Result};
@@ -21,6 +23,9 @@ pub struct Settings {
     pub soft_grasp: SoftGraspConfig,
     /// `[fixed]`
     pub fixed: FixedStiffnessConfig,
+    /// `[motor]`: the motor-mode policies' own settings (`softest`, `motor-bang-bang` and `motor-plan`
+    /// read `[soft_grasp]` too)
+    pub motor: MotorConfig,
     /// The run's seed (the orchestrator's `experiment.seed`): when given, it seeds every random
     /// choice of the policies, replacing `soft_grasp.optimizer.seed`. A top-level key, so that the
     /// optimiser's other settings keep the policy's defaults.
@@ -48,22 +53,37 @@ impl Settings {
         Ok(settings)
     }
 
-    /// Builds every policy once: bad settings are refused here, whichever policy a run gets.
+    /// Builds every policy once: bad settings are refused here, whichever policy a run gets. The
+    /// motor-mode policies are built when `soft_grasp.mode = "motor"`; otherwise their `[motor]`
+    /// table is still checked.
     pub fn check(&self) -> Result<()> {
         for kind in PolicyKind::ALL {
             self.policy(kind)?;
+        }
+        if self.soft_grasp.mode == StiffnessMode::Motor {
+            for kind in PolicyKind::KNOWN.into_iter().filter(|k| k.motor_only()) {
+                self.policy(kind)?;
+            }
+        } else {
+            self.motor
+                .validate(self.soft_grasp.model.n())
+                .map_err(|e| anyhow!("motor settings: {e}"))?;
         }
         Ok(())
     }
 
     /// A fresh policy of `kind`. `switching` and `cdeoloc-held` read the `[soft_grasp]` table, so that
-    /// an ablation differs from soft-grasp in one thing only.
+    /// an ablation differs from soft-grasp in one thing only; the motor-mode policies read it and
+    /// `[motor]`, and refuse a `[soft_grasp]` table in direct mode.
     pub fn policy(&self, kind: PolicyKind) -> Result<Box<dyn Policy + Send>> {
         let soft = |e| anyhow!("soft-grasp settings: {e}");
         let mut soft_grasp = self.soft_grasp.clone();
+        let mut motor = self.motor.clone();
         if let Some(seed) = self.seed {
             soft_grasp.optimizer.seed = seed;
+            motor.plan.optimizer.seed = seed;
         }
+        let motor_err = |e| anyhow!("{kind} settings: {e}");
         Ok(match kind {
             PolicyKind::SoftGrasp => Box::new(SoftGrasp::new(soft_grasp).map_err(soft)?),
             PolicyKind::CdeolocHeld => {
@@ -71,6 +91,11 @@ impl Settings {
                 Box::new(SoftGrasp::new(soft_grasp).map_err(soft)?)
             }
             PolicyKind::Switching => Box::new(SwitchingLaw::new(soft_grasp).map_err(soft)?),
+            PolicyKind::Softest => Box::new(Softest::new(soft_grasp).map_err(motor_err)?),
+            PolicyKind::MotorBangBang => {
+                Box::new(MotorBangBang::new(soft_grasp, &motor).map_err(motor_err)?)
+            }
+            PolicyKind::MotorPlan => Box::new(MotorPlan::new(soft_grasp, &motor).map_err(motor_err)?),
             PolicyKind::Fixed => Box::new(
                 FixedStiffness::new(self.fixed.clone())
                     .map_err(|e| anyhow!("fixed settings: {e}"))?,
@@ -83,8 +108,9 @@ impl Settings {
 /// `seq == 0` request. This is how one shared controller pool runs every case of a sweep, each with
 /// its own policy and controller-model mismatch; the step wire format is untouched.
 ///
-/// The payload is TOML text: an optional `policy = "fixed" | "switching" | "cdeoloc-held" | "soft-grasp"`
-/// (default: the service's `--policy`) and the `[soft_grasp]` / `[fixed]` tables of [`Settings`].
+/// The payload is TOML text: an optional `policy = "fixed" | "switching" | "cdeoloc-held" | "soft-grasp"
+/// | "softest" | "motor-bang-bang" | "motor-plan"` (default: the service's `--policy`) and the
+/// `[soft_grasp]` / `[fixed]` / `[motor]` tables of [`Settings`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunSettings {
     /// the policy the run gets
@@ -111,6 +137,8 @@ impl RunSettings {
             .try_into()
             .map_err(|e: toml::de::Error| anyhow!("per-run settings: {}", e.message()))?;
         settings.check()?;
+        // The run's own policy, whatever its mode (a motor-mode policy refuses direct-mode settings).
+        settings.policy(kind)?;
         Ok(Self { kind, settings })
     }
 }

@@ -221,7 +221,8 @@ impl<'a> Table<'a> {
                     json!(vsj_metrics::stats::median(&self.values(*policy, *metric))),
                 );
                 // One bootstrap stream per (policy, metric), whatever else the study runs.
-                let p = PolicyKind::ALL
+                // KNOWN begins with ALL: the ablation's streams are unchanged.
+                let p = PolicyKind::KNOWN
                     .iter()
                     .position(|q| q == policy)
                     .unwrap_or(0);

@@ -178,11 +178,13 @@ pub fn plan(axes: &[Axis], samples: Option<usize>, seed: u64) -> Vec<Vec<f64>> {
 }
 
 /// The policies of `--policy`: a comma-separated list of names, `both` (fixed and soft-grasp) or
-/// `all` (every policy, in [`PolicyKind::ALL`]'s order). A name given twice is refused.
+/// `all` (the direct-mode ablation, in [`PolicyKind::ALL`]'s order) or `motor` (the motor-mode
+/// reference set, [`PolicyKind::MOTOR`]). A name given twice is refused.
 pub fn policies(arg: &str) -> Result<Vec<PolicyKind>, SweepError> {
     match arg {
         "both" => Ok(vec![PolicyKind::Fixed, PolicyKind::SoftGrasp]),
         "all" => Ok(PolicyKind::ALL.to_vec()),
+        "motor" => Ok(PolicyKind::MOTOR.to_vec()),
         list => {
             let mut chosen: Vec<PolicyKind> = vec![];
             for name in list.split(',').map(str::trim) {
@@ -257,6 +259,11 @@ mod tests {
             [PolicyKind::Fixed, PolicyKind::SoftGrasp]
         );
         assert_eq!(policies("all").unwrap(), PolicyKind::ALL);
+        assert_eq!(policies("motor").unwrap(), PolicyKind::MOTOR);
+        assert_eq!(
+            policies("fixed,motor-plan,softest").unwrap(),
+            [PolicyKind::Fixed, PolicyKind::MotorPlan, PolicyKind::Softest]
+        );
         assert_eq!(policies("fixed").unwrap(), [PolicyKind::Fixed]);
         assert_eq!(
             policies("switching,cdeoloc-held").unwrap(),
