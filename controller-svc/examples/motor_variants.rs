@@ -105,7 +105,11 @@ fn main() -> anyhow::Result<()> {
                 )
             })
             .collect();
-        let label = if variant.is_empty() { "shipped" } else { &variant };
+        let label = if variant.is_empty() {
+            "shipped"
+        } else {
+            &variant
+        };
         println!(
             "| {kind} | `{label}` | {} | {tau:.1} | {k:.0} |",
             cells.join(" | ")

@@ -331,7 +331,6 @@ impl StiffnessRollout {
     }
 }
 
-
 /// The physics state `y` ([`vsj_dynamics::StateLayout`] of `model`) of a measurement, with the
 /// main-motor rotors at rest (braked): the one conversion of a wire state into the physics state,
 /// shared by every rollout. Refuses wrong lengths and non-finite values, leaving `y` as it was.

@@ -48,7 +48,11 @@ fn ratios(kind: PolicyKind, tau_limit: f64, moved_below: f64) -> [f64; 3] {
     let mut moved = false;
     for s in &samples {
         for &k in &s.outputs.k {
-            assert!((500.0 - 1e-9..=3000.0 + 1e-9).contains(&k), "k = {k} at t = {}", s.t);
+            assert!(
+                (500.0 - 1e-9..=3000.0 + 1e-9).contains(&k),
+                "k = {k} at t = {}",
+                s.t
+            );
             moved |= k < moved_below;
         }
         for &th in &s.outputs.theta_r {
@@ -65,7 +69,10 @@ fn ratios(kind: PolicyKind, tau_limit: f64, moved_below: f64) -> [f64; 3] {
             assert!(c.k_desired.iter().all(|k| (500.0..=3000.0).contains(k)));
         }
     }
-    assert!(moved, "{kind}: the motors must move the stiffness below {moved_below}");
+    assert!(
+        moved,
+        "{kind}: the motors must move the stiffness below {moved_below}"
+    );
     let r = [
         m.base_rate_p2p / fixed.base_rate_p2p,
         m.joint_rate_rms / fixed.joint_rate_rms,
@@ -81,19 +88,23 @@ fn ratios(kind: PolicyKind, tau_limit: f64, moved_below: f64) -> [f64; 3] {
     r
 }
 
-/// Softest: measured (seed 0) base_rate_p2p 0.89x, joint_rate_rms 0.68x of fixed. Asserted: at least 5 %
+/// Softest: measured (seed 0) base_rate_p2p 0.893x, joint_rate_rms 0.651x of fixed. Asserted: at least 5 %
 /// and 20 % below fixed; k reaches k_min.
 #[test]
 fn softest_beats_fixed_in_motor_mode() {
-    let tau = scenario_settings().soft_grasp.absmc.tau_max.expect("saturated ABSMC");
+    let tau = scenario_settings()
+        .soft_grasp
+        .absmc
+        .tau_max
+        .expect("saturated ABSMC");
     let [p2p, rms, _] = ratios(PolicyKind::Softest, tau, 500.5);
     assert!(p2p < 0.95, "base_rate_p2p ratio {p2p}");
     assert!(rms < 0.80, "joint_rate_rms ratio {rms}");
 }
 
 /// The plain bang-bang law on the motor torque is worse than fixed: the motor lags the oscillation by
-/// nearly half a cycle of `s qd`. Measured (seed 0): base_rate_p2p BANG_P2P, joint_rate_rms BANG_RMS of
-/// fixed. Asserted: the torque is the law's (+-tau_max), and it does not beat fixed on base_rate_p2p by
+/// nearly half a cycle of `s qd`. Measured (seed 0): base_rate_p2p 1.052x, joint_rate_rms 1.140x of fixed
+/// (the 1.05x, reproduced). Asserted: the torque is the law's (+-tau_max), and it does not beat fixed on base_rate_p2p by
 /// more than 2 %.
 #[test]
 fn motor_bang_bang_lags_the_oscillation() {
@@ -102,12 +113,13 @@ fn motor_bang_bang_lags_the_oscillation() {
     assert!(p2p > 0.98, "base_rate_p2p ratio {p2p}");
 }
 
-/// Motor-plan: CDEOLOC over the motor torque profile. Measured (seed 0): PLAN. Asserted: at least 5 %
-/// below fixed on base_rate_p2p and 15 % on joint_rate_rms.
+/// Motor-plan: CDEOLOC over the motor torque profile. Measured (seed 0): base_rate_p2p 0.926x,
+/// joint_rate_rms 0.715x, residual_base_osc 0.582x of fixed (softest does better on the first two: 0.893x,
+/// 0.651x). Asserted: at least 5 % below fixed on base_rate_p2p and 20 % on joint_rate_rms.
 #[test]
 fn motor_plan_beats_fixed_in_motor_mode() {
     let tau = scenario_settings().motor.tau_max;
     let [p2p, rms, _] = ratios(PolicyKind::MotorPlan, tau, 1000.0);
     assert!(p2p < 0.95, "base_rate_p2p ratio {p2p}");
-    assert!(rms < 0.85, "joint_rate_rms ratio {rms}");
+    assert!(rms < 0.80, "joint_rate_rms ratio {rms}");
 }

@@ -146,22 +146,37 @@ fn held_out_motor_seeds_are_disjoint() {
     let read = |name: &str| -> orchestrator::benchmark::suite::SuiteFile {
         toml::from_str(&std::fs::read_to_string(root().join(name)).unwrap()).unwrap()
     };
-    let (direct, motor) = (read("benchmarks/held-out.toml"), read("benchmarks/held-out-motor.toml"));
+    let (direct, motor) = (
+        read("benchmarks/held-out.toml"),
+        read("benchmarks/held-out-motor.toml"),
+    );
     let range = |f: &orchestrator::benchmark::suite::SuiteFile| {
         f.suite.seed..f.suite.seed + f.suite.scenarios as u64
     };
     let (d, m) = (range(&direct), range(&motor));
-    assert!(m.end <= d.start || d.end <= m.start, "{d:?} and {m:?} overlap");
+    assert!(
+        m.end <= d.start || d.end <= m.start,
+        "{d:?} and {m:?} overlap"
+    );
     assert!(motor.suite.scenarios >= 24);
     let mut tuning = vec![0u64, 1];
     for entry in std::fs::read_dir(root().join("scenarios")).unwrap() {
         let path = entry.unwrap().path();
-        if path.file_name().unwrap().to_string_lossy().starts_with("benchmark-") {
+        if path
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .starts_with("benchmark-")
+        {
             continue;
         }
         let scenario: toml::Table =
             toml::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
-        tuning.push(scenario["experiment"].get("seed").map_or(1, |s| s.as_integer().unwrap() as u64));
+        tuning.push(
+            scenario["experiment"]
+                .get("seed")
+                .map_or(1, |s| s.as_integer().unwrap() as u64),
+        );
     }
     assert!(tuning.iter().all(|s| !m.contains(s)), "{tuning:?} in {m:?}");
     let base: toml::Table = toml::from_str(
@@ -188,7 +203,12 @@ fn held_out_seeds_are_disjoint_from_the_tuning_seeds() {
     let mut tuning = vec![0u64, 1];
     for entry in std::fs::read_dir(root().join("scenarios")).unwrap() {
         let path = entry.unwrap().path();
-        if path.file_name().unwrap().to_string_lossy().starts_with("benchmark-") {
+        if path
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .starts_with("benchmark-")
+        {
             continue; // a suite's base: its seed is replaced by every scenario's
         }
         let scenario: toml::Table =

@@ -132,11 +132,19 @@ mod tests {
             assert!(!PolicyKind::KNOWN[..i].contains(p));
             assert_eq!(p.motor_only(), !PolicyKind::ALL.contains(p));
         }
-        assert!(PolicyKind::MOTOR.iter().all(|p| PolicyKind::KNOWN.contains(p)));
+        assert!(PolicyKind::MOTOR
+            .iter()
+            .all(|p| PolicyKind::KNOWN.contains(p)));
         let motor: Vec<&str> = PolicyKind::MOTOR.iter().map(|p| p.name()).collect();
         assert_eq!(
             motor,
-            ["fixed", "softest", "motor-bang-bang", "soft-grasp", "motor-plan"]
+            [
+                "fixed",
+                "softest",
+                "motor-bang-bang",
+                "soft-grasp",
+                "motor-plan"
+            ]
         );
     }
 }

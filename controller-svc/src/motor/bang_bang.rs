@@ -6,7 +6,8 @@
 //! constant J_r / phi_r = 0.21 s), so at twice a joint's oscillation frequency the stiffness changes
 //! nearly half a cycle late. The phase-aware variant (`[motor.bang_bang] lead_s > 0`) takes the sign on the
 //! state the controller's model predicts `lead_s` ahead ([`TorqueRollout::simulate`], the motors' torque
-//! held at the last command), so that the switch leads the oscillation by that much.
+//! held at the last command), so that the switch leads the oscillation by that much; `invert = true` swaps
+//! the two torques, a lead of half a cycle of `s s_dot` (see [`super::BangBangConfig::invert`]).
 
 use vsj_protocol::{PlantState, StateError};
 
@@ -20,7 +21,8 @@ const PREDICTION_STEPS: u32 = 8;
 #[derive(Debug)]
 pub struct MotorBangBang {
     config: SoftGraspConfig,
-    tau_max: f64,
+    /// The law's torque on a loading spring, N m (`-tau_max` when inverted).
+    tau_loading: f64,
     actuation: Actuation,
     /// The model that predicts the state `lead_s` ahead (`None` without a lead).
     predictor: Option<TorqueRollout>,
@@ -52,7 +54,11 @@ impl MotorBangBang {
         let n = actuation.n();
         Ok(Self {
             config,
-            tau_max: motor.tau_max,
+            tau_loading: if motor.bang_bang.invert {
+                -motor.tau_max
+            } else {
+                motor.tau_max
+            },
             actuation,
             predictor,
             last_tau: vec![0.0; n],
@@ -65,9 +71,9 @@ impl MotorBangBang {
             .zip(s_dot)
             .map(|(s, s_dot)| {
                 if s * s_dot > 0.0 {
-                    self.tau_max
+                    self.tau_loading
                 } else {
-                    -self.tau_max
+                    -self.tau_loading
                 }
             })
             .collect()
@@ -93,7 +99,9 @@ impl MotorBangBang {
                 let model = predictor.model();
                 let lay = model.layout;
                 // Braked in the prediction: theta_d is constant, so s_dot = qd.
-                Ok((0..n).map(|i| (model.deflection(&y, i), y[lay.qd(i)])).unzip())
+                Ok((0..n)
+                    .map(|i| (model.deflection(&y, i), y[lay.qd(i)]))
+                    .unzip())
             }
         }
     }
@@ -129,7 +137,10 @@ impl Policy for MotorBangBang {
                 .iter()
                 .map(|tau| if *tau > 0.0 { map.k_max() } else { map.k_min() })
                 .collect();
-            let theta: Vec<f64> = k_desired.iter().map(|&k| map.theta_for_stiffness(k)).collect();
+            let theta: Vec<f64> = k_desired
+                .iter()
+                .map(|&k| map.theta_for_stiffness(k))
+                .collect();
             (tau_r, k_desired.clone(), theta, k_desired)
         } else {
             let (tau_r, k_cmd, theta) = self.actuation.stiffness(dt, &hold, measured)?;

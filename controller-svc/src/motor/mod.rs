@@ -66,11 +66,19 @@ pub struct BangBangConfig {
     /// ahead (the motors' torque held at the last command). 0 (the default) is the plain law on the
     /// measured state. Finite, >= 0, at most 1 s.
     pub lead_s: f64,
+    /// Whether the law is inverted: `-tau_max` while a spring loads, `+tau_max` while it unloads. At twice
+    /// a joint's frequency the motor's speed lags its torque by nearly 90 degrees (`omega J_r / phi_r` of
+    /// about 10), so `k_dot` follows the integral of the torque: the plain law makes k rise fastest when
+    /// `|s|` is largest (pumping energy in), the inverted one makes it fall then (`dE = 0.5 s^2 dk`).
+    pub invert: bool,
 }
 
 impl Default for BangBangConfig {
     fn default() -> Self {
-        Self { lead_s: 0.0 }
+        Self {
+            lead_s: 0.0,
+            invert: false,
+        }
     }
 }
 
@@ -142,7 +150,10 @@ impl MotorConfig {
 }
 
 /// Refuses direct-mode settings for a policy that drives the motors.
-fn require_motor_mode(policy: &'static str, soft_grasp: &SoftGraspConfig) -> Result<(), ConfigError> {
+fn require_motor_mode(
+    policy: &'static str,
+    soft_grasp: &SoftGraspConfig,
+) -> Result<(), ConfigError> {
     if soft_grasp.mode == StiffnessMode::Motor {
         Ok(())
     } else {

@@ -82,7 +82,11 @@ impl MotorPlan {
     }
 
     /// The best profile for the measured state, and the solve's statistics.
-    fn solve(&mut self, dt: f64, measured: &PlantState) -> Result<(Vec<f64>, OptimizerStats), PolicyError> {
+    fn solve(
+        &mut self,
+        dt: f64,
+        measured: &PlantState,
+    ) -> Result<(Vec<f64>, OptimizerStats), PolicyError> {
         self.rollout.set_state(measured)?;
         let started = Instant::now();
         let rollout = &self.rollout;
@@ -155,7 +159,10 @@ impl Policy for MotorPlan {
         let lay = self.rollout.model().layout;
         let map = &self.actuation.map;
         let theta_planned: Vec<f64> = (0..n).map(|i| end[lay.theta_r(i)]).collect();
-        let k_planned: Vec<f64> = theta_planned.iter().map(|&th| map.clamp(map.stiffness(th))).collect();
+        let k_planned: Vec<f64> = theta_planned
+            .iter()
+            .map(|&th| map.clamp(map.stiffness(th)))
+            .collect();
         let first: Vec<f64> = (0..n).map(|i| best[i * pieces]).collect();
         self.last_plan = Some(best);
         let tau_r = match self.plan.tracking {

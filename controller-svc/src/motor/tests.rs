@@ -31,26 +31,40 @@ fn bang_bang_drives_a_loading_spring_stiffer_and_an_unloading_one_softer() {
     let mut policy = MotorBangBang::new(motor_soft_grasp(), &motor).unwrap();
     let dt = 0.01;
     // Before the contact and during it: ABSMC holds k = 3000, no bang-bang.
-    let before = policy.step(0.0, dt, false, &hand_made([0.5, -0.5])).unwrap();
+    let before = policy
+        .step(0.0, dt, false, &hand_made([0.5, -0.5]))
+        .unwrap();
     assert_eq!(before.brake, vec![false; 2]);
     assert_eq!(before.k_desired, vec![3000.0; 2]);
-    let during = policy.step(0.01, dt, true, &hand_made([0.5, -0.5])).unwrap();
+    let during = policy
+        .step(0.01, dt, true, &hand_made([0.5, -0.5]))
+        .unwrap();
     assert_eq!(during.brake, vec![true; 2]);
     assert_eq!(during.k_desired, vec![3000.0; 2]);
     // After it: joint 1 loads (s > 0, s_dot > 0) -> +tau_max; joint 2 unloads -> -tau_max.
-    let after = policy.step(0.02, dt, false, &hand_made([0.5, -0.5])).unwrap();
+    let after = policy
+        .step(0.02, dt, false, &hand_made([0.5, -0.5]))
+        .unwrap();
     assert_eq!(after.tau_r, vec![20.0, -20.0]);
     assert_eq!(after.k_desired, vec![3000.0, 500.0]);
-    let swapped = policy.step(0.03, dt, false, &hand_made([-0.5, 0.5])).unwrap();
+    let swapped = policy
+        .step(0.03, dt, false, &hand_made([-0.5, 0.5]))
+        .unwrap();
     assert_eq!(swapped.tau_r, vec![-20.0, 20.0]);
     // The negative side: s < 0 moving further negative loads.
     let mut negative = hand_made([-0.5, 0.5]);
     negative.q = vec![-0.01, -0.02];
-    assert_eq!(policy.step(0.04, dt, false, &negative).unwrap().tau_r, vec![20.0, -20.0]);
+    assert_eq!(
+        policy.step(0.04, dt, false, &negative).unwrap().tau_r,
+        vec![20.0, -20.0]
+    );
     // s = q - theta_d / N: a rotor at N q leaves no deflection, so no loading: towards k_min.
     let mut relaxed = hand_made([0.5, 0.5]);
     relaxed.theta_d = vec![1.0, 2.0];
-    assert_eq!(policy.step(0.05, dt, false, &relaxed).unwrap().tau_r, vec![-20.0, -20.0]);
+    assert_eq!(
+        policy.step(0.05, dt, false, &relaxed).unwrap().tau_r,
+        vec![-20.0, -20.0]
+    );
     // The level is [motor] tau_max.
     let weaker = MotorConfig {
         tau_max: 7.5,
@@ -58,6 +72,10 @@ fn bang_bang_drives_a_loading_spring_stiffer_and_an_unloading_one_softer() {
     };
     let policy = MotorBangBang::new(motor_soft_grasp(), &weaker).unwrap();
     assert_eq!(policy.law(&[0.01, 0.01], &[1.0, -1.0]), vec![7.5, -7.5]);
+    let mut inverted = MotorConfig::default();
+    inverted.bang_bang.invert = true;
+    let policy = MotorBangBang::new(motor_soft_grasp(), &inverted).unwrap();
+    assert_eq!(policy.law(&[0.01, -0.01], &[1.0, 1.0]), vec![-20.0, 20.0]);
 }
 
 /// With a lead, the sign is taken on the model's prediction: a joint about to pass its turning point
@@ -68,7 +86,10 @@ fn bang_bang_with_a_lead_switches_on_the_predicted_state() {
     measured.q = vec![0.02, 0.02];
     let plain = MotorBangBang::new(motor_soft_grasp(), &MotorConfig::default()).unwrap();
     let led = MotorConfig {
-        bang_bang: BangBangConfig { lead_s: 0.05 },
+        bang_bang: BangBangConfig {
+            lead_s: 0.05,
+            invert: false,
+        },
         ..MotorConfig::default()
     };
     let mut ahead = MotorBangBang::new(motor_soft_grasp(), &led).unwrap();
@@ -204,26 +225,39 @@ fn torque_rollout_matches_the_plant_under_the_same_profile() {
         );
     }
     // The motors really moved the stiffness (so the comparison covers the motor dynamics).
-    assert!((out.theta_r[0] - measured.theta_r[0]).abs() > 0.5, "{:?}", out.theta_r);
+    assert!(
+        (out.theta_r[0] - measured.theta_r[0]).abs() > 0.5,
+        "{:?}",
+        out.theta_r
+    );
     let w = &config.weights;
     let actual = w[0] * out.base_omega.abs() + w[1] * out.qd[0].abs() + w[2] * out.qd[1].abs();
-    assert!((predicted - actual).abs() < 1e-7 * actual.max(1e-3), "{predicted} vs {actual}");
+    assert!(
+        (predicted - actual).abs() < 1e-7 * actual.max(1e-3),
+        "{predicted} vs {actual}"
+    );
 }
 
 #[test]
 fn torque_rollout_keeps_the_motors_within_their_stops_and_refuses_bad_profiles() {
     let mut plant = motor_plant_at(2.3);
-    let mut rollout = TorqueRollout::new(&Params::default(), TorqueRolloutConfig::default()).unwrap();
+    let mut rollout =
+        TorqueRollout::new(&Params::default(), TorqueRolloutConfig::default()).unwrap();
     rollout.set_state(&plant_state(&plant.outputs())).unwrap();
     let top = rollout.model().stiffness_map.theta_r_max();
     let lay = rollout.model().layout;
     for tau in [-20.0, 20.0] {
         let mut seen = vec![];
-        rollout.simulate(&[tau; 6], 0.3, |_, y| seen.push(y[lay.theta_r(0)])).unwrap();
+        rollout
+            .simulate(&[tau; 6], 0.3, |_, y| seen.push(y[lay.theta_r(0)]))
+            .unwrap();
         assert!(seen.iter().all(|th| (0.0..=top).contains(th)), "{seen:?}");
     }
     assert_eq!(rollout.cost(&[0.0; 5]), f64::INFINITY);
-    assert_eq!(rollout.cost(&[f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0]), f64::INFINITY);
+    assert_eq!(
+        rollout.cost(&[f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        f64::INFINITY
+    );
     assert!(rollout.cost(&[0.0; 6]).is_finite());
     assert!(rollout.simulate(&[0.0; 2], 0.1, |_, _| {}).is_none());
 }
@@ -243,7 +277,10 @@ fn motor_plan_commands_a_bounded_torque_from_a_solve_after_the_contact() {
     assert!(after.tau_r.iter().all(|tau| tau.abs() <= 20.0));
     // With the anchors, the plan is at least as good as each constant profile.
     for level in [-20.0, 0.0, 20.0] {
-        assert!(stats.fitness <= policy.rollout().cost(&[level; 6]), "{level}");
+        assert!(
+            stats.fitness <= policy.rollout().cost(&[level; 6]),
+            "{level}"
+        );
     }
     // The reported plan is where the first piece's torque takes the motors.
     assert!(after.k_desired.iter().all(|k| (500.0..=3000.0).contains(k)));
@@ -259,14 +296,20 @@ fn every_bad_motor_setting_is_refused() {
     good.validate(2).unwrap();
     let mut cases: Vec<(MotorConfig, &str)> = vec![];
     for tau in [0.0, -1.0, f64::NAN, f64::INFINITY] {
-        cases.push((MotorConfig { tau_max: tau, ..good.clone() }, "motor.tau_max"));
+        cases.push((
+            MotorConfig {
+                tau_max: tau,
+                ..good.clone()
+            },
+            "motor.tau_max",
+        ));
     }
     for lead in [-0.01, f64::NAN, 2.0] {
         let mut c = good.clone();
         c.bang_bang.lead_s = lead;
         cases.push((c, "motor.bang_bang.lead_s"));
     }
-    for pieces in [0, 5] {
+    for pieces in [0, 3] {
         let mut c = good.clone();
         c.plan.rollout.pieces = pieces;
         cases.push((c, "motor.plan.rollout.pieces"));
@@ -302,7 +345,10 @@ fn every_bad_motor_setting_is_refused() {
         Err(ConfigError::MotorModeOnly { .. })
     ));
     let err = MotorPlan::new(direct, &good).unwrap_err().to_string();
-    assert!(err.contains("motor-plan") && err.contains("soft_grasp.mode"), "{err}");
+    assert!(
+        err.contains("motor-plan") && err.contains("soft_grasp.mode"),
+        "{err}"
+    );
     // And the policy still builds with good settings afterwards; unknown keys are refused.
     assert!(MotorPlan::new(motor_soft_grasp(), &good).is_ok());
     assert!(serde_json::from_str::<MotorConfig>(r#"{"plan": {"pieces": 3}}"#).is_err());

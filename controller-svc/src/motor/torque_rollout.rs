@@ -43,15 +43,17 @@ pub struct TorqueRolloutConfig {
 }
 
 impl Default for TorqueRolloutConfig {
-    /// H = 0.3 s (longer than the motor's time constant J_r / phi_r = 0.21 s, so that a torque shows its
-    /// effect on k within the horizon), 12 RK4 steps (h = 25 ms) and 3 pieces of 0.1 s per motor, eq. (30)
-    /// on the joints only (as the motor-mode soft-grasp of `scenarios/paper-motor.toml`), mean cost.
-    /// Tuning: docs/motor-policies.md.
+    /// H = 0.5 s (longer than the motor's time constant J_r / phi_r = 0.21 s, so that a torque shows its
+    /// effect on k within the horizon), 20 RK4 steps (h = 25 ms) and 10 pieces of 50 ms per motor, eq. (30) on
+    /// the joints only (as the motor-mode soft-grasp of `scenarios/paper-motor.toml`), mean cost. On
+    /// `scenarios/paper-motor.toml` this gave joint_rate_rms 0.715 of fixed, against 0.737-0.785 for 0.3 s with
+    /// 1, 3 or 6 pieces and 0.741-0.762 for 0.5-0.8 s with 4 pieces; base_rate_p2p was 0.925-0.930 in all
+    /// (docs/motor-policies.md has the table).
     fn default() -> Self {
         Self {
-            horizon_s: 0.3,
-            substeps: 12,
-            pieces: 3,
+            horizon_s: 0.5,
+            substeps: 20,
+            pieces: 10,
             weights: vec![0.0, 0.5, 0.5],
             cost: CostAggregate::Mean,
         }
@@ -173,7 +175,8 @@ impl TorqueRollout {
         if profile.len() != self.dim() || profile.iter().any(|v| v.is_nan()) {
             return f64::INFINITY;
         }
-        let cost = self.with_scratch(|s| self.rollout(s, profile, self.config.horizon_s, |_, _| {}));
+        let cost =
+            self.with_scratch(|s| self.rollout(s, profile, self.config.horizon_s, |_, _| {}));
         if cost.is_nan() {
             f64::INFINITY
         } else {
@@ -238,7 +241,8 @@ impl TorqueRollout {
             if step % per_piece == 0 {
                 let piece = (step / per_piece) as usize;
                 for i in 0..n {
-                    s.drive.tau_r[i] = self.model.adjust_motors[i].saturate(profile[i * pieces + piece]);
+                    s.drive.tau_r[i] =
+                        self.model.adjust_motors[i].saturate(profile[i * pieces + piece]);
                 }
             }
             // The stop rule at the step's start: a motor on a stop pushed outward stays there at rest.

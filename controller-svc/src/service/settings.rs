@@ -4,7 +4,6 @@
 
 use crate::motor::{MotorBangBang, MotorConfig, MotorPlan, Softest};
 use crate::policy::{FixedStiffness, FixedStiffnessConfig, Policy, SoftGrasp, SoftGraspConfig};
-use vsj_dynamics::StiffnessMode;
 use crate::rollout::RolloutTail;
 use crate::switching::SwitchingLaw;
 use anyhow::{anyhow, Context, Result};
@@ -13,6 +12,7 @@ use std::collections::HashMap;
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+use vsj_dynamics::StiffnessMode;
 use vsj_protocol::{keys, PolicyKind};
 
 /// The service's configuration file (TOML): one table per policy.
@@ -95,7 +95,9 @@ impl Settings {
             PolicyKind::MotorBangBang => {
                 Box::new(MotorBangBang::new(soft_grasp, &motor).map_err(motor_err)?)
             }
-            PolicyKind::MotorPlan => Box::new(MotorPlan::new(soft_grasp, &motor).map_err(motor_err)?),
+            PolicyKind::MotorPlan => {
+                Box::new(MotorPlan::new(soft_grasp, &motor).map_err(motor_err)?)
+            }
             PolicyKind::Fixed => Box::new(
                 FixedStiffness::new(self.fixed.clone())
                     .map_err(|e| anyhow!("fixed settings: {e}"))?,

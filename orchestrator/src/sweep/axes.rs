@@ -262,7 +262,11 @@ mod tests {
         assert_eq!(policies("motor").unwrap(), PolicyKind::MOTOR);
         assert_eq!(
             policies("fixed,motor-plan,softest").unwrap(),
-            [PolicyKind::Fixed, PolicyKind::MotorPlan, PolicyKind::Softest]
+            [
+                PolicyKind::Fixed,
+                PolicyKind::MotorPlan,
+                PolicyKind::Softest
+            ]
         );
         assert_eq!(policies("fixed").unwrap(), [PolicyKind::Fixed]);
         assert_eq!(
