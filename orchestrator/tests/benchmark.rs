@@ -189,7 +189,18 @@ fn held_out_motor_seeds_are_disjoint() {
     assert_eq!(settings["fixed"]["mode"].as_str(), Some("motor"));
     assert_eq!(motor.draws.impact, direct.draws.impact);
     assert_eq!(motor.draws.parameters, direct.draws.parameters);
-    assert_eq!(motor.mismatch.parameters, direct.mismatch.parameters);
+    // Every mismatched parameter of the direct suite but the stops (init.k = 3000 must stay in range).
+    let stops = ["vsj.k_min", "vsj.k_max"];
+    let expected: Vec<&String> = direct
+        .mismatch
+        .parameters
+        .iter()
+        .filter(|p| !stops.contains(&p.as_str()))
+        .collect();
+    assert_eq!(
+        motor.mismatch.parameters.iter().collect::<Vec<_>>(),
+        expected
+    );
     assert!(motor.mismatch.enabled && motor.sensing.enabled);
 }
 

@@ -136,7 +136,7 @@ impl MotorConfig {
             });
         }
         let rollout = &self.plan.rollout;
-        if rollout.pieces == 0 || rollout.substeps % rollout.pieces.max(1) != 0 {
+        if rollout.pieces == 0 || !rollout.substeps.is_multiple_of(rollout.pieces.max(1)) {
             return Err(ConfigError::Invalid {
                 name: "motor.plan.rollout.pieces",
                 value: f64::from(rollout.pieces),

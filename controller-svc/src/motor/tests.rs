@@ -249,16 +249,15 @@ fn torque_rollout_keeps_the_motors_within_their_stops_and_refuses_bad_profiles()
     for tau in [-20.0, 20.0] {
         let mut seen = vec![];
         rollout
-            .simulate(&[tau; 6], 0.3, |_, y| seen.push(y[lay.theta_r(0)]))
+            .simulate(&[tau; 20], 0.5, |_, y| seen.push(y[lay.theta_r(0)]))
             .unwrap();
         assert!(seen.iter().all(|th| (0.0..=top).contains(th)), "{seen:?}");
     }
-    assert_eq!(rollout.cost(&[0.0; 5]), f64::INFINITY);
-    assert_eq!(
-        rollout.cost(&[f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0]),
-        f64::INFINITY
-    );
-    assert!(rollout.cost(&[0.0; 6]).is_finite());
+    assert_eq!(rollout.cost(&[0.0; 19]), f64::INFINITY);
+    let mut nan = [0.0; 20];
+    nan[3] = f64::NAN;
+    assert_eq!(rollout.cost(&nan), f64::INFINITY);
+    assert!(rollout.cost(&[0.0; 20]).is_finite());
     assert!(rollout.simulate(&[0.0; 2], 0.1, |_, _| {}).is_none());
 }
 
@@ -278,7 +277,7 @@ fn motor_plan_commands_a_bounded_torque_from_a_solve_after_the_contact() {
     // With the anchors, the plan is at least as good as each constant profile.
     for level in [-20.0, 0.0, 20.0] {
         assert!(
-            stats.fitness <= policy.rollout().cost(&[level; 6]),
+            stats.fitness <= policy.rollout().cost(&[level; 20]),
             "{level}"
         );
     }

@@ -66,7 +66,7 @@ impl TorqueRolloutConfig {
         if !(self.horizon_s.is_finite() && self.horizon_s > 0.0) {
             return Err(RolloutError::Horizon(self.horizon_s));
         }
-        if self.substeps == 0 || self.pieces == 0 || self.substeps % self.pieces != 0 {
+        if self.substeps == 0 || self.pieces == 0 || !self.substeps.is_multiple_of(self.pieces) {
             return Err(RolloutError::Substeps);
         }
         validate_weights(&self.weights, n)
