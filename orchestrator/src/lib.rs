@@ -14,6 +14,7 @@ pub mod case;
 pub mod channel;
 pub mod controller_settings;
 pub mod dashboard;
+pub mod fig9;
 pub mod fmu;
 pub mod info;
 pub mod link;
@@ -24,6 +25,7 @@ pub mod monitor;
 pub mod plots;
 pub mod process;
 pub mod record;
+pub mod results;
 pub mod shard;
 /// Scenario files live in their own crate, so that other tools (and the fuzzer) can parse them.
 pub use vsj_scenario as scenario;

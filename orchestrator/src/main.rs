@@ -1,7 +1,7 @@
 //! `orchestrator`: run, compare, sweep, info, monitor, dashboard, bench. Argument parsing only; see the library.
 #![deny(missing_docs)]
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use orchestrator::app::{self, ControllerMode, Network};
 use orchestrator::dashboard::Beside;
@@ -95,14 +95,62 @@ enum Command {
         #[arg(long, default_value_t = 200)]
         rounds: usize,
     },
-    /// Run a grid or Monte Carlo study over plant parameters and controller-model mismatch,
-    /// concurrently over a pool of controllers -> DIR/sweep.{csv,json,png}
+    /// The frontier of a two-axis grid sweep: for each value of one axis, the smallest value of
+    /// the other where a metric's ratio to fixed is at most THRESHOLD, and the product of the two
+    /// (peak torque x top speed: the mechanical power, W), as markdown
+    Frontier {
+        /// a sweep's sweep.json
+        sweep_json: PathBuf,
+        /// the metric
+        #[arg(long, default_value = "base_rate_p2p")]
+        metric: String,
+        /// the ratio to reach (the paper's -40 %: 0.60)
+        #[arg(long, default_value_t = 0.60)]
+        threshold: f64,
+    },
+    /// The paper's fig. 9: run the scenario's policy (motor mode) and write
+    /// DIR/{trajectory.csv,fig9.png,fig9.md}: each adjustment motor's tracking of ABSMC's own
+    /// reference and of the desired angle, and its torque (e.g. scenarios/fig9.toml)
+    Fig9 {
+        /// scenario file (TOML)
+        scenario: PathBuf,
+        /// the policy (default: the scenario's controller.policy)
+        #[arg(long)]
+        policy: Option<PolicyKind>,
+        /// start of the figure and of its statistics, s
+        #[arg(long = "from", default_value_t = 2.0)]
+        from_s: f64,
+        /// output directory (default results/<scenario>/fig9)
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[command(flatten)]
+        net: Net,
+    },
+    /// Run a grid or Monte Carlo study over plant parameters, controller settings and
+    /// controller-model mismatch, concurrently over a pool of controllers ->
+    /// DIR/sweep.{csv,json,png} (and heatmap.png for a two-axis grid with fixed)
+    ///
+    /// Every axis is [LABEL@]TARGET[+TARGET...]=VALUES. VALUES: LO:HI:STEP, LO:HI:*RATIO
+    /// (geometric, both ends included) or v1,v2,.... TARGET: [KIND:]NAME[*FACTOR], KIND one of
+    /// param (an FMU start value), setting (a dotted path to a number written in the scenario's
+    /// [controller.settings]) or mismatch, defaulting to the flag's; the target gets the axis
+    /// value times FACTOR. Several targets tie one swept number to all of them, e.g. a motor's
+    /// peak torque: --param 'peak_torque@joint[1].tau_r_max+joint[2].tau_r_max+setting:soft_grasp.motor_limits.tau_max+setting:soft_grasp.absmc.tau_max=10:160:*2'.
+    /// sweep.csv and sweep.json give each metric's ratio to fixed at the same point. See
+    /// docs/motor-study.md.
+    #[command(verbatim_doc_comment)]
     Sweep {
         /// scenario file (TOML)
         scenario: PathBuf,
-        /// FMU start value to sweep: NAME=LO:HI:STEP or NAME=v1,v2,... (repeatable)
+        /// FMU start value to sweep: NAME=LO:HI:STEP, NAME=LO:HI:*RATIO or NAME=v1,v2,...; tie
+        /// targets with + (repeatable)
         #[arg(long = "param", value_name = "NAME=RANGE")]
         params: Vec<String>,
+        /// controller setting to sweep: a dotted path into the scenario's [controller.settings]
+        /// that the scenario sets to a number, e.g. soft_grasp.motor_limits.v_max=20:320:*2
+        /// (repeatable; checked before any run)
+        #[arg(long = "setting", value_name = "PATH=RANGE")]
+        settings: Vec<String>,
         /// controller-model scale factor to sweep, relative to the plant: base.m, base.J, link.m or
         /// link.J, as NAME=LO:HI:STEP or NAME=v1,v2,... (repeatable)
         #[arg(long, value_name = "NAME=RANGE")]
@@ -173,6 +221,20 @@ enum Command {
         /// output directory
         #[arg(long)]
         out: PathBuf,
+    },
+    /// Regenerate docs/results.md whole, and the README's headline block, from the experiments and
+    /// the held-out benchmark of a results spec (the benchmark resumes its finished runs)
+    Results {
+        /// the results spec (TOML)
+        #[arg(default_value = "docs/results.toml")]
+        spec: PathBuf,
+        /// concurrent cases and benchmark workers (default: the number of cores)
+        #[arg(long)]
+        workers: Option<usize>,
+        /// run only the first N benchmark scenarios, into a directory of their own (a check; the
+        /// page says so)
+        #[arg(long)]
+        benchmark_limit: Option<usize>,
     },
     /// Show an FMU's model description: FMI version, interfaces, capabilities, variables
     Info { fmu: PathBuf },
@@ -271,9 +333,36 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             stdout::write(&orchestrator::bench::run(&scenario, &out, rounds)?)?;
         }
+        Command::Frontier {
+            sweep_json,
+            metric,
+            threshold,
+        } => {
+            let text = std::fs::read_to_string(&sweep_json)
+                .with_context(|| format!("reading {}", sweep_json.display()))?;
+            let summary: serde_json::Value = serde_json::from_str(&text)
+                .with_context(|| format!("{} is not a sweep summary", sweep_json.display()))?;
+            outln!(
+                "{}",
+                orchestrator::sweep::frontier_table(&summary, &metric, threshold)?
+            )?;
+        }
+        Command::Fig9 {
+            scenario,
+            policy,
+            from_s,
+            out,
+            net,
+        } => {
+            let (fig, out) =
+                orchestrator::fig9::run(&scenario, policy, from_s, &network(net), out.as_deref())?;
+            outln!("{}", fig.table())?;
+            eprintln!("fig. 9 in {}", out.join("fig9.png").display());
+        }
         Command::Sweep {
             scenario,
             params,
+            settings,
             mismatch,
             samples,
             seed,
@@ -287,6 +376,9 @@ fn run(cli: Cli) -> Result<()> {
             let mut axes = vec![];
             for p in &params {
                 axes.push(Axis::parse(p, AxisKind::Plant)?);
+            }
+            for p in &settings {
+                axes.push(Axis::parse(p, AxisKind::Setting)?);
             }
             for m in &mismatch {
                 axes.push(Axis::parse(m, AxisKind::Mismatch)?);
@@ -352,6 +444,7 @@ fn run(cli: Cli) -> Result<()> {
                     dashboard: None,
                 },
                 show_progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+                base_set: toml::Table::new(),
             };
             let outcome = benchmark::run(&suite, &options)?;
             let s = &outcome.speed;
@@ -392,6 +485,21 @@ fn run(cli: Cli) -> Result<()> {
                 serde_json::to_string_pretty(&merged.summary["policies"])?
             )?;
             eprintln!("{} runs merged into {}", merged.runs, out.display());
+        }
+        Command::Results {
+            spec,
+            workers,
+            benchmark_limit,
+        } => {
+            let command: Vec<String> = std::env::args().skip(1).map(|a| a.to_string()).collect();
+            let options = orchestrator::results::ResultsOptions {
+                workers: workers
+                    .unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get())),
+                benchmark_limit,
+                command: format!("orchestrator {}", command.join(" ")),
+            };
+            let page = orchestrator::results::run(&spec, &options)?;
+            eprintln!("wrote {}", page.display());
         }
         Command::Info { fmu } => stdout::write(&orchestrator::info::render(
             &orchestrator::fmu::describe(&fmu)?,
