@@ -111,6 +111,12 @@ pub enum ConfigError {
         /// What it must be.
         requirement: &'static str,
     },
+    /// A policy that commands the adjustment motors was given direct-mode settings.
+    #[error("{policy} commands the adjustment motors: it needs soft_grasp.mode = \"motor\"")]
+    MotorModeOnly {
+        /// The policy's name.
+        policy: &'static str,
+    },
     /// A command delay to compensate in motor mode, where the stiffness follows the motor.
     #[error("command_delay_steps = {0} applies in direct mode only (mode = \"direct\")")]
     DelayInMotorMode(u32),
@@ -126,7 +132,7 @@ pub enum ConfigError {
     },
 }
 
-fn check(name: &'static str, value: f64, positive: bool) -> Result<(), ConfigError> {
+pub(crate) fn check(name: &'static str, value: f64, positive: bool) -> Result<(), ConfigError> {
     let ok = value.is_finite() && if positive { value > 0.0 } else { value >= 0.0 };
     if ok {
         Ok(())
@@ -293,7 +299,7 @@ impl Default for FixedStiffnessConfig {
 /// What every policy shares: the pre-impact hold, the contact latch and the stiffness actuation.
 #[derive(Clone, Debug)]
 pub(crate) struct Actuation {
-    mode: StiffnessMode,
+    pub(crate) mode: StiffnessMode,
     pub(crate) map: StiffnessMap,
     pub(crate) reduction: Vec<f64>,
     pd: PdGains,

@@ -57,6 +57,15 @@ fn the_policy_argument_names_a_list_both_or_all() {
         [PolicyKind::Fixed, PolicyKind::SoftGrasp]
     );
     assert_eq!(policies("all").unwrap(), PolicyKind::ALL);
+    assert_eq!(policies("motor").unwrap(), PolicyKind::MOTOR);
+    assert_eq!(
+        policies("fixed,motor-plan,softest").unwrap(),
+        [
+            PolicyKind::Fixed,
+            PolicyKind::MotorPlan,
+            PolicyKind::Softest
+        ]
+    );
     assert_eq!(policies("fixed").unwrap(), [PolicyKind::Fixed]);
     assert_eq!(
         policies("switching,cdeoloc-held").unwrap(),
