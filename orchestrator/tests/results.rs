@@ -117,6 +117,14 @@ kind = "wins"
 name = "t4"
 benchmark = "b"
 metric = "joint_rate_rms"
+
+[[table]]
+kind = "ratios"
+name = "t5"
+policy = "fixed"
+against = "switching"
+metrics = ["base_rate_p2p"]
+rows = [{ label = "fixed over switching", experiment = "e" }]
 "#;
 
 const PAGE: &str = "# page\n\nby {{command}}\n\
@@ -124,7 +132,7 @@ FIXED={{value e fixed base_rate_p2p}}\n\
 RATIO={{ratio e switching base_rate_p2p}}\n\
 NOISY={{ratio noisy switching base_rate_p2p}}\n\
 BENCH={{bench b switching base_rate_p2p}}\n\
-{{table t1}}\n{{table t2}}\n{{table t3}}\n{{table t4}}\n\
+{{table t1}}\n{{table t2}}\n{{table t3}}\n{{table t4}}\n{{table t5}}\n\
 {{figure e base.png the base rate}}\n";
 
 /// The base-rate peak-to-peak of a trajectory CSV after the contact, computed here.
@@ -232,6 +240,16 @@ fn results_writes_the_page_the_block_and_the_figures_from_what_it_ran() {
     // Tables: a row per policy / experiment, and the figure copied beside the page.
     assert!(page.contains("| `switching` |"), "{page}");
     assert!(page.contains("| noisy |"), "{page}");
+    // A ratio to another policy than fixed, named in the header.
+    assert!(page.contains("`base_rate_p2p` / switching"), "{page}");
+    let inverse: f64 = page
+        .lines()
+        .find_map(|l| l.strip_prefix("| fixed over switching | "))
+        .and_then(|rest| rest.split(" |").next())
+        .unwrap_or_else(|| panic!("{page}"))
+        .parse()
+        .unwrap();
+    assert!(close(inverse, fixed / switching), "{page}");
     assert!(page.contains("![the base rate](img/e-base.png)"), "{page}");
     assert!(std::fs::read(dir.join("img/e-base.png"))
         .unwrap()
@@ -293,6 +311,12 @@ fn bad_specs_and_templates_are_refused_and_the_old_page_is_kept() {
     );
     let e = run(&bad_table, PAGE);
     assert!(e.contains("no experiment \"nope\""), "{e}");
+    // A ratio to a policy the experiment does not run.
+    let e = run(
+        &SPEC.replace("against = \"switching\"", "against = \"soft-grasp\""),
+        PAGE,
+    );
+    assert!(e.contains("does not run soft-grasp"), "{e}");
     // A TOML error names the line.
     let e = run(&SPEC.replace("plots = true", "plots = yes"), PAGE);
     assert!(e.contains("spec.toml, line 16"), "{e}");

@@ -125,9 +125,7 @@ impl Params {
             names.extend(["m", "J", "a", "b"].map(|f| format!("link[{i}].{f}")));
         }
         for i in 1..=self.joints.len() {
-            names.extend(
-                ["N", "Jd", "phid", "Jr", "phir"].map(|f| format!("joint[{i}].{f}")),
-            );
+            names.extend(["N", "Jd", "phid", "Jr", "phir"].map(|f| format!("joint[{i}].{f}")));
         }
         names.extend(["vsj.L", "vsj.ks", "vsj.lead", "vsj.k_min", "vsj.k_max"].map(String::from));
         names.extend(["impact.t0", "impact.duration", "impact.Fx", "impact.Fy"].map(String::from));

@@ -102,6 +102,19 @@ impl Measured<'_> {
         })
     }
 
+    /// `policy`'s `metric` over `against`'s, both in `experiment` (NaN for a zero denominator).
+    pub fn ratio_to(
+        &self,
+        experiment: &str,
+        policy: PolicyKind,
+        against: PolicyKind,
+        metric: Metric,
+    ) -> Result<f64> {
+        let base = self.value(experiment, against, metric)?;
+        let value = self.value(experiment, policy, metric)?;
+        Ok(if base == 0.0 { f64::NAN } else { value / base })
+    }
+
     fn benchmark(&self, name: &str) -> Result<&(serde_json::Value, serde_json::Value)> {
         self.benchmarks
             .get(name)

@@ -121,10 +121,12 @@ pub enum TableSpec {
         experiment: String,
         metrics: Vec<Metric>,
     },
-    /// A row per experiment: `policy`'s ratio to fixed in that experiment, per metric.
+    /// A row per experiment: `policy`'s ratio to fixed in that experiment, per metric, or to
+    /// `against` (another policy the same experiment runs) when it is given.
     Ratios {
         name: String,
         policy: PolicyKind,
+        against: Option<PolicyKind>,
         metrics: Vec<Metric>,
         rows: Vec<Row>,
     },
@@ -307,9 +309,17 @@ impl Spec {
                         bail!("table {:?}: no experiment {experiment:?}", t.name());
                     }
                 }
-                TableSpec::Ratios { policy, rows, .. } => {
+                TableSpec::Ratios {
+                    policy,
+                    against,
+                    rows,
+                    ..
+                } => {
                     for r in rows {
                         policy_of(&r.experiment, r.policy.unwrap_or(*policy))?;
+                        if let Some(a) = against {
+                            policy_of(&r.experiment, *a)?;
+                        }
                     }
                 }
                 TableSpec::Benchmark { benchmark, .. } | TableSpec::Wins { benchmark, .. } => {

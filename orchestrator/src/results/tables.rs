@@ -22,19 +22,27 @@ pub fn render(m: &Measured, name: &str) -> Result<String> {
         } => policies(m, experiment, metrics),
         TableSpec::Ratios {
             policy,
+            against,
             metrics,
             rows,
             ..
         } => {
+            let to = against.map_or("fixed", |a| a.name());
             let mut out = header(
                 "",
-                metrics.iter().map(|metric| format!("`{metric}` / fixed")),
+                metrics.iter().map(|metric| format!("`{metric}` / {to}")),
             );
             for row in rows {
                 let p = row.policy.unwrap_or(*policy);
                 let cells = metrics
                     .iter()
-                    .map(|metric| m.ratio(&row.experiment, p, *metric).map(sig))
+                    .map(|metric| {
+                        match against {
+                            None => m.ratio(&row.experiment, p, *metric),
+                            Some(a) => m.ratio_to(&row.experiment, p, *a, *metric),
+                        }
+                        .map(sig)
+                    })
                     .collect::<Result<Vec<_>>>()?;
                 out.push_str(&line(&row.label, cells));
             }
