@@ -194,7 +194,8 @@ def main(argv=None):
     args = parse_args(argv)
     with open(args.scenario, "rb") as f:
         scenario = tomllib.load(f)
-    plant_path = pathlib.Path(args.plant or ROOT / scenario["fmu"]["path"])
+    # A relative [fmu] path is relative to the scenario file, as in the orchestrator.
+    plant_path = pathlib.Path(args.plant or pathlib.Path(args.scenario).resolve().parent / scenario["fmu"]["path"])
     for path in (plant_path, pathlib.Path(args.controller)):
         if not path.exists():
             print(f"two_fmus_with_fmpy: {path} is missing (build both with `cargo xtask fmu`)", file=sys.stderr)
