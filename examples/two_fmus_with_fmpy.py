@@ -24,7 +24,7 @@ each controller output; the last row, at the stop time, has empty command cells,
 
 import argparse
 import csv
-from ctypes import byref
+from ctypes import byref, c_void_p
 import pathlib
 import shutil
 import sys
@@ -78,6 +78,32 @@ def toml_text(table, prefix=""):
     return "\n".join(lines).strip() + "\n"
 
 
+# The FMUs' logger is variadic ("%s", message), so fmpy's native proxy formats it before calling
+# Python. That proxy holds ONE Python callback for the whole process (fmpy/logging/logging.c:
+# `static fmi2CallbackLogger s_logger`, replaced by every addLoggerProxy call). A callback per
+# Slave would route every FMU's messages to the last Slave made, and once that Slave is collected
+# any later FMU that logs through the proxy (fmpy's default callbacks included) calls freed memory.
+# So one callback lives as long as the module, registered once, and dispatches on the
+# componentEnvironment each Slave passes at instantiation.
+_LOGS = {}  # componentEnvironment -> (the Slave's log list, its instance name)
+
+
+def _dispatch(env, instance, status, category, message):
+    text = message.decode("utf-8", "replace")
+    name = instance.decode("utf-8", "replace") if instance else "?"
+    entry = _LOGS.get(env or 0)
+    if entry is not None:
+        entry[0].append((status, category.decode("utf-8", "replace") if category else "", text))
+    print(f"[{name}] {text}", file=sys.stderr)
+
+
+_LOGGER = fmi2CallbackLoggerTYPE(_dispatch)
+_PROXY = fmi2CallbackFunctions()
+_PROXY.logger = _LOGGER
+addLoggerProxy(byref(_PROXY))  # now _PROXY.logger is the native proxy, which calls _dispatch
+_NEXT_ENV = [0]
+
+
 class Slave:
     """One FMU under fmpy's low-level API, with its variables by name."""
 
@@ -91,18 +117,15 @@ class Slave:
         self.outputs = [v for v in self.md.modelVariables if v.causality == "output"]
         self.inputs = [v for v in self.md.modelVariables if v.causality == "input"]
         self.log = [] if log is None else log
+        _NEXT_ENV[0] += 1
+        self.env = _NEXT_ENV[0]
+        _LOGS[self.env] = (self.log, name)
         self.callbacks = fmi2CallbackFunctions()
         # the callbacks are kept on self: ctypes must not collect them while the FMU may call them
-        self.callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
+        self.callbacks.logger = _PROXY.logger
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        # the FMU's logger is variadic ("%s", message): fmpy's native proxy formats it before calling Python
-        addLoggerProxy(byref(self.callbacks))
-
-    def _logger(self, _env, instance, status, category, message):
-        text = message.decode("utf-8", "replace")
-        self.log.append((status, category.decode("utf-8", "replace"), text))
-        print(f"[{instance.decode('utf-8', 'replace')}] {text}", file=sys.stderr)
+        self.callbacks.componentEnvironment = c_void_p(self.env)
 
     def instantiate(self):
         self.fmu.instantiate(callbacks=self.callbacks)
@@ -131,6 +154,7 @@ class Slave:
 
     def free(self):
         self.fmu.freeInstance()
+        _LOGS.pop(self.env, None)
         shutil.rmtree(self.unzipdir, ignore_errors=True)
 
 

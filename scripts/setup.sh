@@ -49,7 +49,7 @@ if ! ls /usr/lib/*/libtbb.so.12 >/dev/null 2>&1; then
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq libtbb12 >/dev/null
 fi
 
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import fmpy, fmpy.validation, pytest, scipy, fmu_manipulation_toolbox, zenoh, websocket, PIL, libcosimpy, ecospy" 2>/dev/null; then
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import fmpy, fmpy.validation, pytest, pytest_timeout, scipy, fmu_manipulation_toolbox, zenoh, websocket, PIL, libcosimpy, ecospy" 2>/dev/null; then
     echo "setup: creating the Python venv (.venv)"
     python3 -m venv .venv
     .venv/bin/pip install -q --upgrade pip

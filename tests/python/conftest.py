@@ -4,6 +4,17 @@ import pytest
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 FMU = ROOT / "target" / "fmu" / "vsj_space_manipulator.fmu"
 
+# A test that hangs fails with its traceback after this many seconds and the others run on
+# (pytest-timeout); without it one hang used up the whole CI budget. The slowest test takes about
+# a minute on 2 cores, so this only catches hangs.
+PER_TEST_SECONDS = 600
+
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        if item.get_closest_marker("timeout") is None:
+            item.add_marker(pytest.mark.timeout(PER_TEST_SECONDS))
+
 
 @pytest.fixture(scope="session")
 def fmu_path():

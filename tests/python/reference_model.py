@@ -136,17 +136,26 @@ def settle(p, y, drive, modes):
             modes[i] = FREE
 
 
+# solve_ivp fires a direction=-1 event on a step from g = 0 to g = 0, so a function that is exactly
+# zero over an interval (a motor on its stop before any deflection, or one that has just departed and
+# not yet moved by an ulp) fires at every step, at the same instant, forever. The stop rule is strict
+# (settle: a departure needs the rest torque to point inward, an arrival needs the motor past the
+# stop), so each function is offset by TIE: an exact zero stays on its side, and any value that is
+# not zero is moved by far less than an ulp of the quantities compared.
+TIE = 1e-300
+
+
 def stop_events(p, drive, modes):
     """One terminal event per motor and stop, each crossing from > 0 to < 0 when it fires."""
     events = []
     for i in range(N_LINKS):
         ir = 2 * NQ + 4 + i
         if modes[i] == FREE:
-            funcs = [lambda t, y, ir=ir: y[ir], lambda t, y, ir=ir: p.theta_r_max - y[ir]]
+            funcs = [lambda t, y, ir=ir: y[ir] + TIE, lambda t, y, ir=ir: p.theta_r_max - y[ir] + TIE]
         elif modes[i] == LOW:
-            funcs = [lambda t, y, i=i: -rest_torque(p, y, drive, i, 0.0)]
+            funcs = [lambda t, y, i=i: TIE - rest_torque(p, y, drive, i, 0.0)]
         else:
-            funcs = [lambda t, y, i=i: rest_torque(p, y, drive, i, p.theta_r_max)]
+            funcs = [lambda t, y, i=i: rest_torque(p, y, drive, i, p.theta_r_max) + TIE]
         for side, f in enumerate(funcs):
             f.terminal, f.direction = True, -1
             events.append((i, side if modes[i] == FREE else None, f))

@@ -180,6 +180,40 @@ def test_bad_input_is_refused_and_the_instance_works_on(scenario):
         c.free()
 
 
+def test_each_slave_keeps_its_own_log_and_a_freed_one_leaves_fmpy_logging_safe():
+    """fmpy's native logger proxy holds one callback for the process: the example registers one dispatcher, so
+    each instance's messages reach its own log, and after both are freed and collected an FMU on fmpy's default
+    callbacks still logs through the proxy (with a callback per Slave this called freed memory: a segfault)."""
+    import gc
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    a_log, b_log = [], []
+    a, b = two.Slave(str(CONTROLLER), "a", log=a_log), two.Slave(str(PLANT), "b", log=b_log)
+    try:
+        a.instantiate()
+        b.instantiate()
+        refused(a_log, "illegal call sequence", a.fmu.doStep, currentCommunicationPoint=0.0, communicationStepSize=0.01)
+        assert not errors(b_log), b_log
+        refused(b_log, "", b.fmu.doStep, currentCommunicationPoint=0.0, communicationStepSize=0.01)
+        assert len(errors(a_log)) == 1, a_log
+    finally:
+        a.free()
+        b.free()
+    del a, b
+    gc.collect()
+    md = read_model_description(str(CONTROLLER))
+    unzipped = extract(str(CONTROLLER))
+    try:
+        c = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName="default-callbacks")
+        c.instantiate()
+        with pytest.raises(FMICallException):
+            c.doStep(0.0, 0.01)  # logs an error through fmpy's proxy
+        c.freeInstance()
+    finally:
+        shutil.rmtree(unzipped, ignore_errors=True)
+
+
 def test_no_controller_fails_initialization_within_the_wait(scenario):
     log = []
     c = controller_slave(log)
