@@ -14,6 +14,8 @@
 //! The FMI layer (state machine, checks, the C ABI) is `fmu-kit`; the policies are
 //! `controller-svc`'s; the Zenoh client is `vsj_zenoh::step`. Nothing here is physics or control.
 
+#![deny(missing_docs)]
+
 pub mod model;
 pub mod runtime;
 pub mod variables;

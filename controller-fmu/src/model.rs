@@ -28,7 +28,9 @@ pub const GUID: &str = "{6c0e3a52-3f7e-4d1b-9a55-0b7a1c2d9e41}";
 /// Which transport a run uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Transport {
+    /// `embedded`: the policy runs inside the FMU
     Embedded,
+    /// `zenoh`: each communication point is one request to a running controller
     Zenoh,
 }
 
@@ -76,6 +78,8 @@ impl Default for Params {
     }
 }
 
+/// The controller FMU's model: its parameters, the request of the current communication point
+/// (whose plant state and contact are the inputs) and the command computed for it (the outputs).
 pub struct ControllerModel {
     params: Params,
     /// the request of the current point: its state and contact are the inputs

@@ -13,10 +13,16 @@ use zenoh::Wait;
 /// The parameters of the zenoh transport.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ZenohParams {
+    /// where the controller listens (`zenoh.endpoint`), e.g. `tcp/127.0.0.1:7447`
     pub endpoint: String,
+    /// the `{run}` of the keys (`zenoh.run`)
     pub run: String,
+    /// the wire encoding of requests and replies (`zenoh.encoding`)
     pub encoding: Encoding,
+    /// the wait for each reply (`zenoh.timeout_ms`)
     pub timeout: Duration,
+    /// the wait for the controller's liveliness token and queryable at initialization
+    /// (`zenoh.wait_ms`)
     pub wait: Duration,
 }
 

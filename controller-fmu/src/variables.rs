@@ -37,17 +37,22 @@ pub enum Param {
 /// What a value reference stands for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Slot {
+    /// a parameter
     Param(Param),
     /// the input of [`STATE_FIELDS`]`[field]` for 0-based `joint` (0 for a scalar)
     State {
+        /// the index into [`STATE_FIELDS`]
         field: usize,
+        /// the 0-based joint (0 for a scalar field)
         joint: usize,
     },
     /// the `contact` input
     Contact,
     /// the output of [`COMMAND_FIELDS`]`[field]` for 0-based `joint`
     Command {
+        /// the index into [`COMMAND_FIELDS`]
         field: usize,
+        /// the 0-based joint
         joint: usize,
     },
 }
@@ -56,12 +61,16 @@ pub enum Slot {
 pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
 /// The default communication step: the paper's scenario.
 pub const DEFAULT_STEP: f64 = 0.01;
+/// The default `zenoh.timeout_ms`: the wait for each reply, ms.
 pub const DEFAULT_TIMEOUT_MS: i32 = 2000;
+/// The default `zenoh.wait_ms`: the wait for the controller at initialization, ms.
 pub const DEFAULT_WAIT_MS: i32 = 10000;
 
 /// Every variable and what it stands for, by value reference.
 pub struct Table {
+    /// the variables, in model order: the row index is the value reference
     pub variables: Vec<Variable>,
+    /// what each row stands for (`slots[vr]` goes with `variables[vr]`)
     pub slots: Vec<Slot>,
 }
 

@@ -10,10 +10,14 @@ use crate::model::{variable, Model, Type, Value};
 use std::ffi::{c_char, c_void, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
+/// `fmi2Status` or `fmi3Status`: OK 0, Warning 1, Discard 2, Error 3.
 pub type Status = u32;
+/// fmi2OK, fmi3OK
 pub const OK: Status = 0;
+/// fmi2Error, fmi3Error
 pub const ERROR: Status = 3;
 
+/// The status a call returns when it ends with a message of `severity`.
 pub fn status(severity: Severity) -> Status {
     match severity {
         Severity::Ok => 0,
@@ -23,6 +27,9 @@ pub fn status(severity: Severity) -> Status {
     }
 }
 
+/// The live instance behind `c`: `None` when `c` is null or its magic number is not (or no
+/// longer) [`INSTANCE_MAGIC`].
+///
 /// # Safety
 /// `c` is null or a pointer returned by this FMU's instantiate function and not yet freed.
 pub unsafe fn instance<'a, M: Model>(c: *mut c_void) -> Option<&'a mut Instance<M>> {
@@ -101,8 +108,10 @@ pub unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Outcome<&'a [T]
     Ok(unsafe { std::slice::from_raw_parts(p, n) })
 }
 
+/// Borrows `n` writable elements at `p`; null is only allowed when `n == 0`.
+///
 /// # Safety
-/// As [`slice`], for writable memory.
+/// As [`slice()`], for writable memory.
 pub unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> Outcome<&'a mut [T]> {
     if n == 0 {
         return Ok(&mut []);
@@ -113,12 +122,16 @@ pub unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> Outcome<&'a m
     Ok(unsafe { std::slice::from_raw_parts_mut(p, n) })
 }
 
+/// The output argument at `p` (named `what` in the refusal when it is null).
+///
 /// # Safety
 /// `p` is null or points to writable storage for a `T`.
 pub unsafe fn out<'a, T>(p: *mut T, what: &str) -> Outcome<&'a mut T> {
     unsafe { p.as_mut() }.ok_or_else(|| Refusal::error(format!("argument {what} must not be NULL")))
 }
 
+/// The C string at `p` (`None` when null), with any invalid UTF-8 replaced.
+///
 /// # Safety
 /// `p` is null or a NUL-terminated string.
 pub unsafe fn text(p: *const c_char) -> Option<String> {
@@ -254,6 +267,8 @@ pub unsafe fn get_state<M: Model>(inst: &mut Instance<M>, slot: *mut *mut c_void
     Ok(())
 }
 
+/// Restores the instance to the saved state `state`, which it must own.
+///
 /// # Safety
 /// `state` is any pointer: only one this instance owns is read.
 pub unsafe fn set_state<M: Model>(inst: &mut Instance<M>, state: *mut c_void) -> Outcome {
@@ -269,6 +284,9 @@ pub unsafe fn set_state<M: Model>(inst: &mut Instance<M>, state: *mut c_void) ->
     Ok(())
 }
 
+/// Frees the saved state at `*slot`, which the instance must own, and sets `*slot` to null (a
+/// null `*slot` is a no-op).
+///
 /// # Safety
 /// `slot` is null or points to a writable state pointer.
 pub unsafe fn free_state<M: Model>(inst: &mut Instance<M>, slot: *mut *mut c_void) -> Outcome {

@@ -10,11 +10,14 @@ use crate::model::{variable, Causality, FmiVersion, Model, Type, Value, Variabil
 /// A refused call: its status and the message naming the problem.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Refusal {
+    /// the status the call returns (Discard or Error)
     pub severity: Severity,
+    /// what was wrong, logged with the function's name
     pub message: String,
 }
 
 impl Refusal {
+    /// A refusal with status Error: the instance is left Failed.
     pub fn error(message: impl Into<String>) -> Self {
         Self {
             severity: Severity::Error,
@@ -22,6 +25,7 @@ impl Refusal {
         }
     }
 
+    /// A refusal with status Discard: the instance stays usable.
     pub fn discard(message: impl Into<String>) -> Self {
         Self {
             severity: Severity::Discard,
@@ -30,6 +34,7 @@ impl Refusal {
     }
 }
 
+/// What a call on the instance gives: its result, or why it was refused.
 pub type Outcome<T = ()> = Result<T, Refusal>;
 
 /// Tells live instances from stale or foreign pointers (best effort; the list of saved states is
@@ -44,8 +49,11 @@ pub struct Snapshot<M> {
     state: State,
 }
 
+/// One instance of the model `M`, as the exported functions see it behind the C pointer.
 pub struct Instance<M: Model> {
+    /// [`INSTANCE_MAGIC`] while the instance lives; 0 once freed
     pub magic: u64,
+    /// where the instance is in the state machine
     pub state: State,
     logger: Logger,
     log_events: bool,
@@ -81,6 +89,7 @@ fn is_close(a: f64, b: f64) -> bool {
 }
 
 impl<M: Model> Instance<M> {
+    /// A fresh instance of `M` at its start values, logging events only when `logging_on`.
     pub fn new(logger: Logger, logging_on: bool) -> Self {
         Self {
             magic: INSTANCE_MAGIC,
@@ -96,6 +105,8 @@ impl<M: Model> Instance<M> {
         }
     }
 
+    /// Logs `message`: Discard and Error always (under `logStatusError`), the rest under
+    /// `logEvents` when debug logging is on.
     pub fn log(&self, severity: Severity, message: &str) {
         if severity >= Severity::Discard {
             self.logger.log(severity, "logStatusError", message);
@@ -104,6 +115,9 @@ impl<M: Model> Instance<M> {
         }
     }
 
+    /// fmi2SetDebugLogging, fmi3SetDebugLogging: switches the events on or off (for every
+    /// category when `categories` is empty, else when it names `logEvents`); errors are always
+    /// logged. An unknown category is refused.
     pub fn set_debug_logging(&mut self, on: bool, categories: &[Option<String>]) -> Outcome {
         for (i, c) in categories.iter().enumerate() {
             match c.as_deref() {
@@ -143,11 +157,14 @@ impl<M: Model> Instance<M> {
         Ok(())
     }
 
+    /// Enters Initialization Mode.
     pub fn enter_initialization_mode(&mut self) -> Outcome {
         self.state = State::InitializationMode;
         Ok(())
     }
 
+    /// Leaves Initialization Mode: the model checks its parameters and computes its initial
+    /// state ([`Model::initialize`]), and the instance starts stepping at the start time.
     pub fn exit_initialization_mode(&mut self) -> Outcome {
         self.model
             .initialize()
@@ -282,10 +299,12 @@ impl<M: Model> Instance<M> {
         Ok(())
     }
 
+    /// s: the current communication point.
     pub fn time(&self) -> f64 {
         self.time
     }
 
+    /// Ends the simulation ([`State::Terminated`]).
     pub fn terminate(&mut self) -> Outcome {
         self.state = State::Terminated;
         Ok(())
@@ -313,6 +332,7 @@ impl<M: Model> Instance<M> {
         }
     }
 
+    /// The state a saved FMU state holds: the model, the time and the state-machine state.
     pub fn snapshot(&self) -> Snapshot<M> {
         Snapshot {
             model: self.model.clone(),
@@ -321,12 +341,14 @@ impl<M: Model> Instance<M> {
         }
     }
 
+    /// Back to the state of `snapshot`.
     pub fn restore(&mut self, snapshot: &Snapshot<M>) {
         self.model = snapshot.model.clone();
         self.time = snapshot.time;
         self.state = snapshot.state;
     }
 
+    /// s: the stop time the master declared, if any.
     pub fn stop_time(&self) -> Option<f64> {
         self.stop_time
     }

@@ -14,6 +14,8 @@
 //!
 //! It contains no model.
 
+#![deny(missing_docs)]
+
 pub mod abi;
 pub mod description;
 pub mod fmi2;

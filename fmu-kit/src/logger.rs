@@ -7,20 +7,33 @@ use std::ffi::CString;
 /// Severity of a message, as the status it comes with.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Severity {
+    /// an event, logged under `logEvents` when the master asked for it
     Ok,
+    /// a call that succeeded with a caveat
     Warning,
+    /// a call whose result is to be thrown away; the instance stays usable
     Discard,
+    /// a call refused; the instance is left Failed
     Error,
 }
 
+/// Where an instance's messages go: the logger callback the importer gave at instantiation. A
+/// `None` callback drops every message.
 pub enum Logger {
+    /// `fmi2CallbackFunctions::logger` (C-variadic)
     Fmi2 {
+        /// the importer's logger, from the callback functions given to fmi2Instantiate
         callback: fmi2::fmi2CallbackLogger,
+        /// `componentEnvironment`, passed back with every message
         environment: fmi2::fmi2ComponentEnvironment,
+        /// the instance name, passed with every message
         instance_name: CString,
     },
+    /// the `logMessage` callback of fmi3InstantiateCoSimulation
     Fmi3 {
+        /// the importer's callback
         callback: fmi3::fmi3LogMessageCallback,
+        /// `instanceEnvironment`, passed back with every message
         environment: fmi3::fmi3InstanceEnvironment,
     },
 }
@@ -31,6 +44,8 @@ pub fn c_text(text: &str) -> CString {
 }
 
 impl Logger {
+    /// Sends `message` under the log `category` with the status of `severity`; nothing when there
+    /// is no callback.
     pub fn log(&self, severity: Severity, category: &str, message: &str) {
         let category = c_text(category);
         let message = c_text(message);

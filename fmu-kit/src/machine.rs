@@ -6,9 +6,14 @@
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u32)]
 pub enum State {
+    /// after instantiation or reset: parameters and inputs may be set, nothing read
     Instantiated = 1 << 0,
+    /// between entering and exiting Initialization Mode
     InitializationMode = 1 << 1,
+    /// FMI 2.0's StepComplete, FMI 3.0's Step Mode: between steps
     Stepping = 1 << 2,
+    /// after Terminate: reading values and status, saving and restoring states, Reset and
+    /// FreeInstance are left
     Terminated = 1 << 3,
     /// after a call returned Error: only Reset, FreeInstance, getters (for diagnosis) and
     /// restoring a saved state are left
@@ -38,25 +43,40 @@ const ANY: u32 = mask(&[
 /// The calls that take an instance, grouped by the states they need.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Call {
+    /// fmi2SetDebugLogging, fmi3SetDebugLogging
     SetDebugLogging,
+    /// fmi2FreeInstance, fmi3FreeInstance
     FreeInstance,
+    /// fmi2Reset, fmi3Reset
     Reset,
+    /// fmi2SetupExperiment (FMI 3.0 passes the times to fmi3EnterInitializationMode)
     SetupExperiment,
+    /// fmi2EnterInitializationMode, fmi3EnterInitializationMode
     EnterInitializationMode,
+    /// fmi2ExitInitializationMode, fmi3ExitInitializationMode
     ExitInitializationMode,
+    /// fmi2Terminate, fmi3Terminate
     Terminate,
+    /// every getter of a variable's value, whatever its type
     Get,
+    /// every setter of a variable's value, whatever its type
     Set,
+    /// fmi2GetFMUstate, fmi3GetFMUState
     GetFmuState,
+    /// fmi2SetFMUstate, fmi3SetFMUState
     SetFmuState,
+    /// fmi2FreeFMUstate, fmi3FreeFMUState
     FreeFmuState,
+    /// fmi2DoStep, fmi3DoStep
     DoStep,
+    /// the fmi2Get*Status inquiries
     Status,
     /// a function of a capability this FMU does not have: legal anywhere, and refused
     Unsupported,
 }
 
 impl Call {
+    /// The bit mask of the [`State`]s in which the call is legal.
     pub const fn allowed(self) -> u32 {
         match self {
             Call::SetDebugLogging | Call::FreeInstance | Call::Reset => ANY,
@@ -79,6 +99,7 @@ impl Call {
         }
     }
 
+    /// Whether the call is legal in `state`.
     pub fn is_allowed_in(self, state: State) -> bool {
         self.allowed() & state as u32 != 0
     }

@@ -6,7 +6,9 @@
 /// Which FMI standard an FMU of the model follows.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FmiVersion {
+    /// FMI 2.0: a `guid`, the `fmi2*` functions
     V2,
+    /// FMI 3.0: an `instantiationToken`, the `fmi3*` functions
     V3,
 }
 
@@ -15,10 +17,15 @@ pub enum FmiVersion {
 /// Enumeration (which FMI 3.0 accesses as Int64; the FMI 3.0 layer has no String).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Type {
+    /// 64-bit floating point: FMI 2.0 Real, FMI 3.0 Float64
     Float64,
+    /// 32-bit signed integer: FMI 2.0 Integer, FMI 3.0 Int32
     Int32,
+    /// 64-bit unsigned integer (FMI 3.0 only)
     UInt64,
+    /// true or false
     Boolean,
+    /// an item of a declared [`EnumerationType`] (FMI 3.0 only)
     Enumeration,
     /// text: read and written through [`Model::get_string`] and [`Model::set_string`]
     String,
@@ -27,9 +34,13 @@ pub enum Type {
 /// A value of one of the [`Type`]s.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Value {
+    /// a [`Type::Float64`] value
     Float64(f64),
+    /// a [`Type::Int32`] value
     Int32(i32),
+    /// a [`Type::UInt64`] value
     UInt64(u64),
+    /// a [`Type::Boolean`] value
     Boolean(bool),
     /// an item's value
     Enumeration(i64),
@@ -39,6 +50,7 @@ pub enum Value {
 }
 
 impl Value {
+    /// The [`Type`] this value is of.
     pub fn type_of(self) -> Type {
         match self {
             Value::Float64(_) => Type::Float64,
@@ -51,30 +63,44 @@ impl Value {
     }
 }
 
+/// A variable's `causality`: who sets it and who reads it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Causality {
+    /// set by the master before initialization ends (and between steps, if tunable)
     Parameter,
+    /// set by the master at run time, read by the model
     Input,
+    /// calculated by the model, read by the master
     Output,
     /// the model's time (FMI 3.0 requires exactly one)
     Independent,
 }
 
+/// A variable's `variability`: when its value may change.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Variability {
+    /// never after initialization
     Fixed,
+    /// when the master sets it between steps
     Tunable,
+    /// only at communication points (every Integer, Boolean and Enumeration variable)
     Discrete,
+    /// at any time (Float64 only)
     Continuous,
 }
 
 /// One row of a model's variable table.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Variable {
+    /// its name in modelDescription.xml
     pub name: &'static str,
+    /// its value reference, unique in the table
     pub vr: u32,
+    /// who sets it and who reads it
     pub causality: Causality,
+    /// when it may change
     pub variability: Variability,
+    /// the type of its values
     pub ty: Type,
     /// Parameters and inputs have one (FMI requires it); outputs are calculated.
     pub start: Option<Value>,
@@ -87,7 +113,9 @@ pub struct Variable {
 /// An enumeration type: its name and items (name, value).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EnumerationType {
+    /// the name that [`Variable::declared_type`] refers to
     pub name: &'static str,
+    /// each item's name and value
     pub items: &'static [(&'static str, i64)],
 }
 
@@ -96,7 +124,9 @@ pub struct EnumerationType {
 pub struct Info {
     /// modelName, modelIdentifier and the shared library's name
     pub identifier: &'static str,
+    /// the model's `description` in modelDescription.xml
     pub description: &'static str,
+    /// the FMI standard its FMU follows, and so which export macro serves it
     pub version: FmiVersion,
     /// the GUID (2.0) or instantiationToken (3.0)
     pub token: &'static str,
@@ -124,6 +154,7 @@ pub const MAX_SUBSTEPS: f64 = 1e7;
 /// communication point ([`Model::DIRECT_FEEDTHROUGH`], [`Model::evaluate`]), or have String
 /// variables.
 pub trait Model: Clone + Send + 'static {
+    /// What the model's FMU declares about itself.
     const INFO: Info;
 
     /// Whether the outputs depend on the inputs of the same communication point (declared in

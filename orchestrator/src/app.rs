@@ -78,8 +78,11 @@ pub struct Network {
 
 /// The result of one case.
 pub struct Case {
+    /// the case's name: the policy it ran
     pub name: String,
+    /// every communication point of the run
     pub trajectory: Trajectory,
+    /// the SPEC §5 metrics of the trajectory
     pub metrics: CaseMetrics,
     /// the controller failures the run resumed from
     pub resumes: Vec<Resume>,

@@ -103,6 +103,7 @@ pub struct Beside {
     _lifeline: Option<std::process::ChildStdin>,
     signals: Option<mpsc::Receiver<()>>,
     endpoint: Option<String>,
+    /// the page's address, as the started dashboard printed it; None when none was started
     pub url: Option<String>,
 }
 

@@ -3,9 +3,17 @@
 //! steps both in lockstep. It writes trajectories, metrics and plots, and runs parameter sweeps
 //! concurrently over a controller pool ([`sweep`]). When the controller fails mid-run, the run
 //! aborts (the default) or resumes from an FMU checkpoint with the controller's run rebuilt by
-//! replay ([`lockstep`]).
+//! replay ([`lockstep`]). Around that loop it runs the held-out benchmark ([`benchmark`]),
+//! regenerates the results page from fresh runs ([`results`]), measures its own speed ([`bench`]),
+//! and starts the live dashboard beside a run ([`dashboard`]). The commands are library functions
+//! ([`app`]); the binary only parses arguments.
 //!
-//! It contains no physics and no control law: the FMU and the controller are both replaceable.
+//! It contains no physics and no control law: the FMU and the controller are both replaceable,
+//! and it talks to the controller through the wire protocol (`vsj-protocol`) only. It does not
+//! serve the dashboard (the `vsj-dashboard` binary does, which it starts) nor parse scenario
+//! files itself ([`scenario`] is the `vsj-scenario` crate).
+
+#![deny(missing_docs)]
 
 pub mod app;
 pub mod bench;

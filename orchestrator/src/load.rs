@@ -18,6 +18,7 @@ use zenoh::Session;
 pub struct LoadRun {
     /// its `{run}`: distinct within a wave
     pub run_id: String,
+    /// the scenario it runs
     pub scenario: Scenario,
     /// per-run settings text for `vsj/{run}/controller/settings`, sent before the first step
     pub settings: Option<String>,

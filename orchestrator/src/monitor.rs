@@ -6,6 +6,9 @@ use vsj_protocol::codec::{self, Encoding};
 use vsj_protocol::{keys, StiffnessSample};
 use zenoh::Wait;
 
+/// Prints a line per stiffness sample published on `vsj/{run}/stiffness`, connecting to
+/// `tcp/127.0.0.1:7447` when no endpoint is given, until `count` samples have arrived (an
+/// undecodable one counts, reported on stderr), or forever.
 pub fn run(net: &Network, count: Option<u64>) -> Result<()> {
     let mut zenoh = net.zenoh.clone();
     if zenoh.connect.is_empty() && zenoh.listen.is_empty() {

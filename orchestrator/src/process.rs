@@ -7,7 +7,9 @@ use std::process::{Child, Command, Stdio};
 /// A child process that is killed and reaped when dropped. It remembers how it was started, so
 /// that [`ChildGuard::restart`] can start it again on the same port.
 pub struct ChildGuard {
+    /// the process
     pub child: Child,
+    /// the Zenoh endpoint it listens on (`tcp/127.0.0.1:PORT` when spawned here)
     pub endpoint: String,
     port: u16,
     binary: PathBuf,

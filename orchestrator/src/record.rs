@@ -20,23 +20,33 @@ pub fn command_of(r: &StepReply) -> Vec<f64> {
     c
 }
 
+/// One communication point: the FMU's outputs at its time, and the command the controller sent
+/// from it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Row {
+    /// the communication point's time, s
     pub time: f64,
+    /// every recorded output, in [`Trajectory::outputs`] order (integers as numbers, Booleans as
+    /// 0/1)
     pub outputs: Vec<f64>,
     /// per COMMAND_FIELDS x joint, None where no command was sent (the last point)
     pub command: Option<Vec<f64>>,
 }
 
+/// A run's recorded points, one [`Row`] per communication point, the stop time included.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Trajectory {
+    /// the FMU output names, in model order: the columns after `time`
     pub outputs: Vec<String>,
     /// joints of the command columns; None when no controller ran
     pub joints: Option<usize>,
+    /// the points, in time order
     pub rows: Vec<Row>,
 }
 
 impl Trajectory {
+    /// An empty trajectory with these output columns and, when a controller runs, the command
+    /// columns of `joints` joints.
     pub fn new(outputs: Vec<String>, joints: Option<usize>) -> Self {
         Self {
             outputs,
@@ -45,6 +55,7 @@ impl Trajectory {
         }
     }
 
+    /// Appends the point at `time` (s): the output values, and the reply sent from it, if any.
     pub fn push(&mut self, time: f64, outputs: &[f64], reply: Option<&StepReply>) {
         self.rows.push(Row {
             time,
@@ -53,6 +64,8 @@ impl Trajectory {
         });
     }
 
+    /// The command columns' names, `cmd.<field>[i]` by field and then by joint (i from 1); none
+    /// when no controller ran.
     pub fn command_columns(&self) -> Vec<String> {
         let Some(n) = self.joints else { return vec![] };
         COMMAND_FIELDS
@@ -61,6 +74,7 @@ impl Trajectory {
             .collect()
     }
 
+    /// The CSV header: `time`, the outputs, then the command columns.
     pub fn header(&self) -> Vec<String> {
         let mut h = vec!["time".to_string()];
         h.extend(self.outputs.iter().cloned());
@@ -85,6 +99,8 @@ impl Trajectory {
         )
     }
 
+    /// Writes the trajectory as CSV at `path`, creating its directory; a point with no command
+    /// leaves its command cells empty.
     pub fn write_csv(&self, path: &Path) -> Result<()> {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;

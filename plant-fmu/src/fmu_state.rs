@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 use vsj_dynamics::plant::{Inputs, Snapshot};
 use vsj_dynamics::Params;
 
+/// The first 8 bytes of every serialized state.
 pub const MAGIC: &[u8; 8] = b"VSJSTATE";
 /// Version 2 (this one) adds the adjustment motors' stop modes and the motors' peak torques;
 /// version 1 states (written before them) are refused, never misread.
@@ -22,12 +23,19 @@ const PAYLOAD_LIMIT: usize = 1 << 20;
 /// Everything an instance needs to resume exactly where it was.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StateRecord {
+    /// the state-machine state
     pub machine: State,
+    /// the parameters
     pub params: Params,
+    /// the inputs as last set
     pub inputs: Inputs,
+    /// the plant's state, once initialized
     pub plant: Option<Snapshot>,
+    /// s
     pub start_time: f64,
+    /// s
     pub stop_time: Option<f64>,
+    /// whether the plant asked to end the simulation
     pub terminate_simulation: bool,
 }
 
@@ -40,6 +48,7 @@ const BINCODE: bincode::config::Configuration<
     .with_little_endian()
     .with_limit::<PAYLOAD_LIMIT>();
 
+/// The serialized form of `record`, in the layout above.
 pub fn serialize(record: &StateRecord) -> Result<Vec<u8>, String> {
     let payload = bincode::serde::encode_to_vec(record, BINCODE).map_err(|e| e.to_string())?;
     let mut out = Vec::with_capacity(payload.len() + 64);
@@ -84,6 +93,7 @@ impl<'a> Reader<'a> {
     }
 }
 
+/// The record in `bytes`, refused (with the reason) unless every part of the layout matches.
 pub fn deserialize(bytes: &[u8]) -> Result<StateRecord, String> {
     let mut r = Reader { bytes, at: 0 };
     if r.take(MAGIC.len(), "magic")? != MAGIC {

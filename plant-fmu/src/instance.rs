@@ -11,17 +11,21 @@ use vsj_dynamics::{Params, Plant};
 /// A refused call: its status and the message that names the problem.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Refusal {
+    /// the status the call returns (Discard or Error)
     pub severity: Severity,
+    /// what was wrong, logged with the function's name
     pub message: String,
 }
 
 impl Refusal {
+    /// A refusal with status Error: the instance is left Terminated.
     pub fn error(message: impl Into<String>) -> Self {
         Self {
             severity: Severity::Error,
             message: message.into(),
         }
     }
+    /// A refusal with status Discard: the instance stays usable.
     pub fn discard(message: impl Into<String>) -> Self {
         Self {
             severity: Severity::Discard,
@@ -30,16 +34,23 @@ impl Refusal {
     }
 }
 
+/// What a call on the instance gives: its result, or why it was refused.
 pub type Outcome<T = ()> = Result<T, Refusal>;
 
 /// Tells live instances from stale or foreign pointers (best effort).
 pub const INSTANCE_MAGIC: u64 = 0x5653_4a5f_494e_5354;
 
+/// One instance of the plant FMU, as the exported functions see it behind `fmi2Component`.
 pub struct Instance {
+    /// [`INSTANCE_MAGIC`] while the instance lives; 0 once freed
     pub magic: u64,
+    /// the instance name given to fmi2Instantiate
     pub name: String,
+    /// the master's logger callback
     pub logger: Logger,
+    /// where the instance is in the state machine
     pub state: State,
+    /// whether `logEvents` messages are sent (fmi2SetDebugLogging switches it)
     pub log_events: bool,
     /// The FMU states this instance handed out and that are not freed yet (their addresses in
     /// `exports`): fmi2FreeInstance frees them, as FMI 2.0 asks it to free all it allocated.
@@ -61,6 +72,7 @@ fn is_close(a: f64, b: f64) -> bool {
 }
 
 impl Instance {
+    /// A fresh instance with the default parameters and the start inputs.
     pub fn new(name: &str, logger: Logger, logging_on: bool) -> Self {
         let params = Params::default();
         let n = params.n();
@@ -82,6 +94,8 @@ impl Instance {
         }
     }
 
+    /// Logs `message`: Discard and Error always (under `logStatusError`), Warning always (under
+    /// `logStatusWarning`), the rest under `logEvents` when debug logging is on.
     pub fn log(&self, severity: Severity, message: &str) {
         if severity >= Severity::Discard {
             self.logger.log(severity, "logStatusError", message);
@@ -92,6 +106,9 @@ impl Instance {
         }
     }
 
+    /// fmi2SetDebugLogging: switches the events on or off (for every category when `categories` is
+    /// empty, else when it names `logEvents`); errors and warnings are always logged. A null or
+    /// unknown category is refused.
     pub fn set_debug_logging(&mut self, on: bool, categories: &[Option<String>]) -> Outcome {
         for (i, c) in categories.iter().enumerate() {
             match c.as_deref() {
@@ -116,6 +133,7 @@ impl Instance {
         Ok(())
     }
 
+    /// fmi2SetupExperiment: the start time and the optional stop time (s).
     pub fn setup_experiment(&mut self, start: f64, stop: Option<f64>) -> Outcome {
         if !start.is_finite() {
             return Err(Refusal::error(format!(
@@ -134,12 +152,15 @@ impl Instance {
         Ok(())
     }
 
+    /// fmi2EnterInitializationMode.
     pub fn enter_initialization_mode(&mut self) -> Outcome {
         self.state = State::InitializationMode;
         self.outputs = None;
         Ok(())
     }
 
+    /// fmi2ExitInitializationMode: builds the plant from the parameters (refused when they are
+    /// invalid) at the start time.
     pub fn exit_initialization_mode(&mut self) -> Outcome {
         let mut plant = Plant::new(self.params.clone(), self.start_time)
             .map_err(|e| Refusal::error(format!("invalid parameters: {e}")))?;
@@ -153,11 +174,14 @@ impl Instance {
         Ok(())
     }
 
+    /// fmi2Terminate.
     pub fn terminate(&mut self) -> Outcome {
         self.state = State::Terminated;
         Ok(())
     }
 
+    /// fmi2Reset: back to a fresh instance with the same name, logger and logging switch; the
+    /// saved states it handed out stay valid.
     pub fn reset(&mut self) -> Outcome {
         let logger = std::mem::replace(
             &mut self.logger,
@@ -196,6 +220,7 @@ impl Instance {
         Ok(self.outputs.as_ref().expect("just filled"))
     }
 
+    /// fmi2GetReal: `vrs[i]` into `values[i]`.
     pub fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> Outcome {
         for (vr, value) in vrs.iter().zip(values.iter_mut()) {
             let v = Self::variable(*vr, Kind::Real)?;
@@ -209,6 +234,7 @@ impl Instance {
         Ok(())
     }
 
+    /// fmi2GetInteger: `vrs[i]` into `values[i]`.
     pub fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> Outcome {
         for (vr, value) in vrs.iter().zip(values.iter_mut()) {
             let v = Self::variable(*vr, Kind::Integer)?;
@@ -221,6 +247,7 @@ impl Instance {
         Ok(())
     }
 
+    /// fmi2GetBoolean: `vrs[i]` into `values[i]`.
     pub fn get_boolean(&mut self, vrs: &[u32], values: &mut [bool]) -> Outcome {
         for (vr, value) in vrs.iter().zip(values.iter_mut()) {
             let v = Self::variable(*vr, Kind::Boolean)?;
@@ -280,6 +307,7 @@ impl Instance {
         Ok(())
     }
 
+    /// fmi2SetInteger: sets `vrs[i]` to `values[i]`, all or none.
     pub fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Outcome {
         let mut params = self.params.clone();
         for (vr, value) in vrs.iter().zip(values) {
@@ -297,6 +325,7 @@ impl Instance {
         Ok(())
     }
 
+    /// fmi2SetBoolean: sets `vrs[i]` to `values[i]`, all or none.
     pub fn set_boolean(&mut self, vrs: &[u32], values: &[bool]) -> Outcome {
         let mut inputs = self.inputs.clone();
         for (vr, value) in vrs.iter().zip(values) {
@@ -315,6 +344,8 @@ impl Instance {
         Ok(())
     }
 
+    /// fmi2DoStep: advances the plant from the communication point `t` by `h` (s), with the inputs
+    /// set so far; a step past the stop time is refused.
     pub fn do_step(&mut self, t: f64, h: f64) -> Outcome {
         let plant = self
             .plant
@@ -370,10 +401,12 @@ impl Instance {
         Ok(())
     }
 
+    /// s: the plant's time (the start time before initialization), for fmi2LastSuccessfulTime.
     pub fn last_successful_time(&self) -> f64 {
         self.plant.as_ref().map_or(self.start_time, |p| p.time())
     }
 
+    /// Whether the plant asks the master to end the simulation (fmi2Terminated).
     pub fn terminate_simulation(&self) -> bool {
         self.terminate_simulation
     }

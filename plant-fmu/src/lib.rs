@@ -6,6 +6,8 @@
 //! call into safe code ([`instance`]) wrapped so that no panic crosses the C ABI. It holds no
 //! global state, so instances are independent. It contains no physics.
 
+#![deny(missing_docs)]
+
 pub mod exports;
 pub mod fmu_state;
 pub mod instance;

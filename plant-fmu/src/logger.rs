@@ -7,13 +7,18 @@ use std::ffi::CString;
 /// Severity, as fmi2Status.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Severity {
+    /// fmi2OK: an event, logged only when the master turned logging on
     Ok,
+    /// fmi2Warning: the call succeeded with a caveat
     Warning,
+    /// fmi2Discard: the call's result is to be thrown away; the instance stays usable
     Discard,
+    /// fmi2Error: the call was refused and the instance is left Terminated
     Error,
 }
 
 impl Severity {
+    /// The fmi2Status a call returns with a message of this severity.
     pub fn status(self) -> fmi2Status {
         use fmi_sys::fmi2::*;
         match self {
@@ -25,6 +30,8 @@ impl Severity {
     }
 }
 
+/// Where an instance's messages go: the master's `fmi2CallbackFunctions::logger`, with the
+/// environment and the instance name it passes back with every message.
 pub struct Logger {
     callback: fmi2CallbackLogger,
     environment: fmi2ComponentEnvironment,
@@ -36,6 +43,7 @@ fn c_text(text: &str) -> CString {
 }
 
 impl Logger {
+    /// A logger that calls `callback` (none: messages are dropped) for the instance `name`.
     pub fn new(
         callback: fmi2CallbackLogger,
         environment: fmi2ComponentEnvironment,
@@ -48,6 +56,7 @@ impl Logger {
         }
     }
 
+    /// Sends `message` under the log `category` with the status of `severity`.
     pub fn log(&self, severity: Severity, category: &str, message: &str) {
         let Some(callback) = self.callback else {
             return;

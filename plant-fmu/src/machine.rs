@@ -7,13 +7,22 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[repr(u32)]
 pub enum State {
+    /// before fmi2Instantiate and after fmi2FreeInstance: no instance exists
     StartAndEnd = 1 << 0,
+    /// after fmi2Instantiate or fmi2Reset: parameters and inputs may be set
     Instantiated = 1 << 1,
+    /// between fmi2EnterInitializationMode and fmi2ExitInitializationMode
     InitializationMode = 1 << 2,
+    /// between steps: the last fmi2DoStep (if any) succeeded
     StepComplete = 1 << 3,
+    /// an asynchronous fmi2DoStep runs (this FMU never enters it: its steps are synchronous)
     StepInProgress = 1 << 4,
+    /// the last fmi2DoStep could not complete its step (this FMU never enters it: a failed step
+    /// returns Error, which leaves the instance Terminated)
     StepFailed = 1 << 5,
+    /// fmi2CancelStep stopped an asynchronous step (this FMU never enters it)
     StepCanceled = 1 << 6,
+    /// after fmi2Terminate, or after a call returned Error
     Terminated = 1 << 7,
 }
 
@@ -32,36 +41,67 @@ const fn mask(states: &[State]) -> u32 {
 /// The functions that take an instance.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Call {
+    /// fmi2SetDebugLogging
     SetDebugLogging,
+    /// fmi2FreeInstance
     FreeInstance,
+    /// fmi2SetupExperiment
     SetupExperiment,
+    /// fmi2EnterInitializationMode
     EnterInitializationMode,
+    /// fmi2ExitInitializationMode
     ExitInitializationMode,
+    /// fmi2Terminate
     Terminate,
+    /// fmi2Reset
     Reset,
+    /// fmi2GetReal
     GetReal,
+    /// fmi2GetInteger
     GetInteger,
+    /// fmi2GetBoolean
     GetBoolean,
+    /// fmi2GetString
     GetString,
+    /// fmi2SetReal
     SetReal,
+    /// fmi2SetInteger
     SetInteger,
+    /// fmi2SetBoolean
     SetBoolean,
+    /// fmi2SetString
     SetString,
+    /// fmi2GetFMUstate
     GetFmuState,
+    /// fmi2SetFMUstate
     SetFmuState,
+    /// fmi2FreeFMUstate
     FreeFmuState,
+    /// fmi2SerializedFMUstateSize
     SerializedFmuStateSize,
+    /// fmi2SerializeFMUstate
     SerializeFmuState,
+    /// fmi2DeSerializeFMUstate
     DeSerializeFmuState,
+    /// fmi2GetDirectionalDerivative
     GetDirectionalDerivative,
+    /// fmi2SetRealInputDerivatives
     SetRealInputDerivatives,
+    /// fmi2GetRealOutputDerivatives
     GetRealOutputDerivatives,
+    /// fmi2DoStep
     DoStep,
+    /// fmi2CancelStep
     CancelStep,
+    /// fmi2GetStatus
     GetStatus,
+    /// fmi2GetRealStatus
     GetRealStatus,
+    /// fmi2GetIntegerStatus
     GetIntegerStatus,
+    /// fmi2GetBooleanStatus
     GetBooleanStatus,
+    /// fmi2GetStringStatus
     GetStringStatus,
 }
 
@@ -128,6 +168,7 @@ impl Call {
         }
     }
 
+    /// Whether the call is legal in `state`.
     pub fn is_allowed_in(self, state: State) -> bool {
         self.allowed() & state as u32 != 0
     }

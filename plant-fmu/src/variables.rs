@@ -9,116 +9,202 @@ include!("variables_table.rs");
 /// FMI base type of a variable.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Kind {
+    /// fmi2Real (f64)
     Real,
+    /// fmi2Integer (i32)
     Integer,
+    /// fmi2Boolean
     Boolean,
 }
 
+/// A variable's `causality`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Causality {
+    /// set by the master before initialization ends
     Parameter,
+    /// set by the master between steps
     Input,
+    /// calculated by the plant
     Output,
 }
 
+/// A variable's `variability`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Variability {
+    /// never changes after initialization (every parameter)
     Fixed,
+    /// changes at any time (the Real inputs and outputs)
     Continuous,
+    /// changes only at communication points (the Boolean inputs and outputs)
     Discrete,
 }
 
 /// One row of the table.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Variable {
+    /// its name in modelDescription.xml
     pub name: &'static str,
+    /// its value reference
     pub vr: u32,
+    /// its FMI base type
     pub kind: Kind,
+    /// who sets it
     pub causality: Causality,
+    /// when it may change
     pub variability: Variability,
+    /// its unit in modelDescription.xml (`None`: dimensionless, Integer or Boolean)
     pub unit: Option<&'static str>,
+    /// where its value lives
     pub slot: Slot,
 }
 
 /// Where a variable's value lives.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Slot {
+    /// a field of [`Params`]
     Param(Param),
+    /// a field of [`Inputs`]
     Input(Input),
+    /// a field of [`Outputs`]
     Output(Output),
 }
 
 /// Parameters; the index is the 0-based joint or link.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Param {
+    /// `base.m`: base mass, kg
     BaseM,
+    /// `base.J`: base moment of inertia about its centre of mass, kg.m2
     BaseJ,
+    /// `base.l0`: distance from the base centre of mass to joint 1 along the base x axis, m
     BaseL0,
+    /// `link[i].m`: mass of link i, kg
     LinkM(usize),
+    /// `link[i].J`: moment of inertia of link i about its centre of mass, kg.m2
     LinkJ(usize),
+    /// `link[i].a`: joint i to the centre of mass of link i, m
     LinkA(usize),
+    /// `link[i].b`: centre of mass of link i to the next joint (or the tip), m
     LinkB(usize),
+    /// `joint[i].N`: main-motor reduction ratio of joint i (dimensionless)
     JointN(usize),
+    /// `joint[i].Jd`: main-motor rotor inertia of joint i, kg.m2
     JointJd(usize),
+    /// `joint[i].phid`: main-motor viscous damping of joint i, N.m.s/rad
     JointPhid(usize),
+    /// `joint[i].Jr`: adjustment-motor rotor inertia of joint i, kg.m2
     JointJr(usize),
+    /// `joint[i].phir`: adjustment-motor viscous damping of joint i, N.m.s/rad
     JointPhir(usize),
+    /// `joint[i].tau_r_max`: adjustment-motor peak torque of joint i, at which `tau_r[i]` is
+    /// saturated, N.m
     JointTauRMax(usize),
+    /// `vsj.L`: lever length of the stiffness mechanism, m
     VsjL,
+    /// `vsj.ks`: spring stiffness at the lever end, N/m
     VsjKs,
+    /// `vsj.lead`: lead of the ball screw that moves the lever pivot, m/rev
     VsjLead,
+    /// `vsj.k_min`: lower stiffness stop (at `theta_r = 0`), N.m/rad
     VsjKMin,
+    /// `vsj.k_max`: upper stiffness stop, N.m/rad
     VsjKMax,
+    /// `impact.t0`: start time of the scheduled impact, s
     ImpactT0,
+    /// `impact.duration`: duration of the scheduled impact, s
     ImpactDuration,
+    /// `impact.Fx`: impact force at the tip, inertial x, N
     ImpactFx,
+    /// `impact.Fy`: impact force at the tip, inertial y, N
     ImpactFy,
+    /// `init.k[i]`: initial stiffness of joint i, N.m/rad
     InitK(usize),
+    /// `init.q[i]`: initial angle of joint i, rad
     InitQ(usize),
+    /// `init.base_theta`: initial base angle, rad
     InitBaseTheta,
+    /// `stiffness_mode` (Integer): 0 = motor (`k` follows `theta_r`), 1 = direct (`k` is the
+    /// clamped `k_cmd`)
     StiffnessMode,
+    /// `solver.max_step`: largest integrator substep inside a communication step, s
     SolverMaxStep,
 }
 
+/// Inputs; the index is the 0-based joint (or, for `F_ext`, the axis).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Input {
+    /// `tau_d[i]`: main-motor torque of joint i, N.m
     TauD(usize),
+    /// `tau_r[i]`: adjustment-motor torque of joint i, N.m
     TauR(usize),
+    /// `k_cmd[i]`: commanded stiffness of joint i (direct mode), N.m/rad
     KCmd(usize),
+    /// `brake[i]` (Boolean): main-motor brake of joint i
     Brake(usize),
+    /// `F_ext[1]`, `F_ext[2]`: external force at the tip, inertial x (index 0) and y (index 1),
+    /// added to the impact, N
     FExt(usize),
+    /// `tau_base`: torque on the base (reaction wheels), N.m
     TauBase,
 }
 
+/// Outputs; the index is the 0-based joint.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Output {
+    /// `base.x`: base centre of mass x, inertial, m
     BaseX,
+    /// `base.y`: base centre of mass y, inertial, m
     BaseY,
+    /// `base.theta`: base angle, absolute, rad
     BaseTheta,
+    /// `base.vx`: base centre-of-mass velocity x, inertial, m/s
     BaseVx,
+    /// `base.vy`: base centre-of-mass velocity y, inertial, m/s
     BaseVy,
+    /// `base.omega`: base angular velocity, rad/s
     BaseOmega,
+    /// `q[i]`: link-side angle of joint i, rad
     Q(usize),
+    /// `qd[i]`: link-side rate of joint i, rad/s
     Qd(usize),
+    /// `theta_d[i]`: main-motor rotor angle of joint i, rad
     ThetaD(usize),
+    /// `theta_d_dot[i]`: main-motor rotor rate of joint i, rad/s
     ThetaDDot(usize),
+    /// `theta_r[i]`: adjustment-motor angle of joint i (0 at `k_min`), rad
     ThetaR(usize),
+    /// `theta_r_dot[i]`: adjustment-motor rate of joint i, rad/s
     ThetaRDot(usize),
+    /// `k[i]`: stiffness of joint i, N.m/rad
     K(usize),
+    /// `deflection[i]`: spring deflection `q - theta_d/N` of joint i, rad
     Deflection(usize),
+    /// `tau_spring[i]`: spring torque `-k (q - theta_d/N)` on link i, N.m
     TauSpring(usize),
+    /// `tau_R[i]`: resistance torque on adjustment motor i, N.m
     TauR(usize),
+    /// `ee.x`: end-effector tip x, inertial, m
     EeX,
+    /// `ee.y`: end-effector tip y, inertial, m
     EeY,
+    /// `ee.vx`: end-effector tip velocity x, inertial, m/s
     EeVx,
+    /// `ee.vy`: end-effector tip velocity y, inertial, m/s
     EeVy,
-    /// the tip force sensor: the external force on the tip, N
+    /// `ee.Fx`: the tip force sensor (the external force on the tip), inertial x, N
     EeFx,
+    /// `ee.Fy`: the tip force sensor (the external force on the tip), inertial y, N
     EeFy,
+    /// `momentum.Px`: linear momentum x of the bodies, N.s
     MomentumPx,
+    /// `momentum.Py`: linear momentum y of the bodies, N.s
     MomentumPy,
+    /// `momentum.L`: angular momentum of the bodies about the system centre of mass (rotor spin
+    /// excluded), N.m.s
     MomentumL,
+    /// `energy`: total mechanical energy (bodies, rotor spin and springs), J
     Energy,
+    /// `contact` (Boolean): true while the scheduled impact force acts
     Contact,
 }
 
@@ -168,15 +254,18 @@ impl Param {
         })
     }
 
+    /// The value of a Real parameter in `p` (`None` for the Integer one).
     pub fn real(self, p: &Params) -> Option<f64> {
         let mut copy = p.clone();
         self.real_mut(&mut copy).map(|v| *v)
     }
 
+    /// The value of the Integer parameter (`stiffness_mode`) in `p`; `None` for the Real ones.
     pub fn integer(self, p: &Params) -> Option<i32> {
         (self == Param::StiffnessMode).then(|| p.stiffness_mode.code())
     }
 
+    /// Sets the Integer parameter (`stiffness_mode`) in `p`, refusing a code it does not know.
     pub fn set_integer(self, p: &mut Params, value: i32) -> Result<(), String> {
         if self != Param::StiffnessMode {
             return Err("is not an Integer".into());
@@ -188,6 +277,7 @@ impl Param {
 }
 
 impl Input {
+    /// Mutable access to a Real input inside `Inputs` (`None` for the Boolean ones).
     pub fn real_mut(self, u: &mut Inputs) -> Option<&mut f64> {
         Some(match self {
             Input::TauD(i) => &mut u.tau_d[i],
@@ -199,6 +289,7 @@ impl Input {
         })
     }
 
+    /// The value of a Real input in `u` (`None` for the Boolean ones).
     pub fn real(self, u: &Inputs) -> Option<f64> {
         match self {
             Input::TauD(i) => Some(u.tau_d[i]),
@@ -210,6 +301,7 @@ impl Input {
         }
     }
 
+    /// Mutable access to a Boolean input (`brake[i]`) inside `Inputs`; `None` for the Real ones.
     pub fn boolean_mut(self, u: &mut Inputs) -> Option<&mut bool> {
         match self {
             Input::Brake(i) => Some(&mut u.brake[i]),
@@ -219,6 +311,7 @@ impl Input {
 }
 
 impl Output {
+    /// The value of a Real output in `o` (`None` for `contact`).
     pub fn real(self, o: &Outputs) -> Option<f64> {
         Some(match self {
             Output::BaseX => o.base_x,
@@ -251,6 +344,7 @@ impl Output {
         })
     }
 
+    /// The value of the Boolean output (`contact`) in `o`; `None` for the Real ones.
     pub fn boolean(self, o: &Outputs) -> Option<bool> {
         (self == Output::Contact).then_some(o.contact)
     }

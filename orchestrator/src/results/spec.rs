@@ -117,29 +117,43 @@ pub struct BenchmarkSpec {
 pub enum TableSpec {
     /// A row per policy of one experiment: each metric's value and its ratio to fixed.
     Policies {
+        /// the table's name, as `{{table NAME}}` gives it
         name: String,
+        /// the experiment it reads
         experiment: String,
+        /// the metrics, in column order
         metrics: Vec<Metric>,
     },
     /// A row per experiment: `policy`'s ratio to fixed in that experiment, per metric, or to
     /// `against` (another policy the same experiment runs) when it is given.
     Ratios {
+        /// the table's name, as `{{table NAME}}` gives it
         name: String,
+        /// the policy of every row that names none
         policy: PolicyKind,
+        /// the policy the ratios are to, instead of fixed
         against: Option<PolicyKind>,
+        /// the metrics, a column each
         metrics: Vec<Metric>,
+        /// the rows, in order
         rows: Vec<Row>,
     },
     /// A row per benchmark policy: the median ratio to fixed with its 95 % interval, per metric.
     Benchmark {
+        /// the table's name, as `{{table NAME}}` gives it
         name: String,
+        /// the benchmark it reads
         benchmark: String,
+        /// the metrics, a column each
         metrics: Vec<Metric>,
     },
     /// A row per benchmark policy: its win rate against each other policy on `metric`.
     Wins {
+        /// the table's name, as `{{table NAME}}` gives it
         name: String,
+        /// the benchmark it reads
         benchmark: String,
+        /// the metric the wins are decided on
         metric: Metric,
     },
 }

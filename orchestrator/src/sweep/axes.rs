@@ -27,9 +27,24 @@ pub const MISMATCH_NAMES: [&str; 4] = ["base.m", "base.J", "link.m", "link.J"];
 #[derive(Clone, Debug, PartialEq)]
 pub enum Values {
     /// `LO:HI:STEP`, both ends included
-    Range { lo: f64, hi: f64, step: f64 },
+    Range {
+        /// the first value
+        lo: f64,
+        /// the upper end: the last value when `hi - lo` is a whole number of steps, and the
+        /// bound of a Monte Carlo draw
+        hi: f64,
+        /// the spacing, > 0
+        step: f64,
+    },
     /// `LO:HI:*RATIO`: `lo ratio^i` up to `hi`, both > 0, ratio > 1
-    Geometric { lo: f64, hi: f64, ratio: f64 },
+    Geometric {
+        /// the first value, > 0
+        lo: f64,
+        /// the upper end: no value exceeds it, and it bounds a Monte Carlo draw
+        hi: f64,
+        /// the factor from one value to the next, > 1
+        ratio: f64,
+    },
     /// `v1,v2,...`
     List(Vec<f64>),
 }
@@ -74,6 +89,7 @@ impl AxisKind {
 /// One quantity an axis sets: `kind:name`, to the axis value times `factor`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Target {
+    /// what it varies
     pub kind: AxisKind,
     /// the FMU variable, the dotted settings path, or the mismatch name
     pub name: String,
@@ -110,35 +126,80 @@ pub struct Axis {
     pub label: Option<String>,
     /// at least one
     pub targets: Vec<Target>,
+    /// the values the axis takes
     pub values: Values,
 }
 
+/// Why an axis, a set of axes or a `--policy` list was refused.
 #[derive(Debug, Error, PartialEq)]
 pub enum SweepError {
+    /// the axis is not `[LABEL@]TARGET[+TARGET...]=VALUES`
     #[error("{spec:?}: expected [LABEL@]TARGET[+TARGET...]=VALUES, VALUES being LO:HI:STEP, LO:HI:*RATIO or v1,v2,...")]
-    Syntax { spec: String },
+    Syntax {
+        /// the axis as given
+        spec: String,
+    },
+    /// a value, bound, step, ratio or factor is not a finite number
     #[error("{spec:?}: {value:?} is not a finite number")]
-    Number { spec: String, value: String },
+    Number {
+        /// the axis as given
+        spec: String,
+        /// the text that is no number
+        value: String,
+    },
+    /// an arithmetic range with `LO > HI` or `STEP <= 0`
     #[error("{spec:?}: a range needs LO <= HI and STEP > 0")]
-    Range { spec: String },
+    Range {
+        /// the axis as given
+        spec: String,
+    },
+    /// a geometric range with `LO <= 0`, `LO > HI` or `RATIO <= 1`
     #[error("{spec:?}: a geometric range LO:HI:*RATIO needs 0 < LO <= HI and RATIO > 1")]
-    Geometric { spec: String },
+    Geometric {
+        /// the axis as given
+        spec: String,
+    },
+    /// a range of more than 10 000 points
     #[error("{spec:?}: the range has more than 10000 points")]
-    TooMany { spec: String },
+    TooMany {
+        /// the axis as given
+        spec: String,
+    },
+    /// a `mismatch:` target that is not one of [`MISMATCH_NAMES`]
     #[error("unknown mismatch {name:?}: use one of base.m, base.J, link.m, link.J")]
-    Mismatch { name: String },
+    Mismatch {
+        /// the name given
+        name: String,
+    },
+    /// a target prefix other than `param:`, `setting:` or `mismatch:`
     #[error("{spec:?}: unknown target kind {kind:?}: use param:, setting: or mismatch:")]
-    Kind { spec: String, kind: String },
+    Kind {
+        /// the axis as given
+        spec: String,
+        /// the prefix given
+        kind: String,
+    },
+    /// a target that cannot be swept: an empty name, a factor of 0, a malformed settings path, or
+    /// the controller's mismatch table as a setting
     #[error("{spec:?}: target {target:?}: {why}")]
     Target {
+        /// the axis as given
         spec: String,
+        /// the target as given
         target: String,
+        /// what is wrong with it
         why: String,
     },
+    /// a target, or an axis column, swept twice
     #[error("{name} is swept twice")]
-    Duplicate { name: String },
+    Duplicate {
+        /// the target (`kind:name`) or the column
+        name: String,
+    },
+    /// no axis at all
     #[error("nothing to sweep: give at least one --param, --setting or --mismatch")]
     Empty,
+    /// a `--policy` list with an unknown or repeated policy (the offending word)
     #[error("--policy must be a comma-separated list of fixed, switching, cdeoloc-held and soft-grasp, or both, or all; got {0:?}")]
     Policy(String),
 }

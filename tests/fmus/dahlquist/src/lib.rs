@@ -1,4 +1,9 @@
-//! `dahlquist.so`: the FMI 3.0 Co-Simulation FMU of [`test_fmu_models::Dahlquist`]. Everything
-//! about FMI is in `fmu-kit`; everything about the model is in `test-fmu-models`.
+//! `dahlquist.so`: the FMI 3.0 Co-Simulation FMU of [`test_fmu_models::Dahlquist`], one of the FMUs
+//! that the orchestrator's tests run besides our plant (`cargo xtask test-fmus` packages it).
+//!
+//! It holds no code of its own: everything about FMI is in `fmu-kit`, everything about the model is
+//! in `test-fmu-models`, and this crate only puts the two together with `fmu_kit::export_fmi3!`.
+
+#![deny(missing_docs)]
 
 fmu_kit::export_fmi3!(test_fmu_models::Dahlquist);

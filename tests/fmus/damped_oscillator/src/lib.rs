@@ -1,4 +1,10 @@
-//! `damped_oscillator.so`: the FMI 2.0 Co-Simulation FMU of [`test_fmu_models::Oscillator`]. Everything
-//! about FMI is in `fmu-kit`; everything about the model is in `test-fmu-models`.
+//! `damped_oscillator.so`: the FMI 2.0 Co-Simulation FMU of [`test_fmu_models::Oscillator`], one of
+//! the FMUs that the orchestrator's tests run besides our plant (`cargo xtask test-fmus` packages
+//! it).
+//!
+//! It holds no code of its own: everything about FMI is in `fmu-kit`, everything about the model is
+//! in `test-fmu-models`, and this crate only puts the two together with `fmu_kit::export_fmi2!`.
+
+#![deny(missing_docs)]
 
 fmu_kit::export_fmi2!(test_fmu_models::Oscillator);

@@ -7,15 +7,26 @@
 
 use crate::{Causality::*, FmiVersion, Info, Model, Type, Value, Variability::*, Variable};
 
+/// Value reference of the parameter `gravity`: the gravitational acceleration g, m/s^2 (Real).
 pub const GRAVITY: u32 = 0;
+/// Value reference of the parameter `restitution`: the coefficient of restitution e, in [0, 1)
+/// (Real).
 pub const RESTITUTION: u32 = 1;
+/// Value reference of the parameter `h0`: the drop height, m (Real).
 pub const H0: u32 = 2;
+/// Value reference of the parameter `min_bounce_speed`: the rebound speed below which the ball
+/// rests, m/s (Real).
 pub const MIN_BOUNCE_SPEED: u32 = 3;
+/// Value reference of the output `height`: the height above the ground, m (Real).
 pub const HEIGHT: u32 = 4;
+/// Value reference of the output `velocity`: the vertical velocity, up positive, m/s (Real).
 pub const VELOCITY: u32 = 5;
+/// Value reference of the output `bounces`: the impacts so far (Integer).
 pub const BOUNCES: u32 = 6;
+/// Value reference of the output `resting`: whether the ball has stopped bouncing (Boolean).
 pub const RESTING: u32 = 7;
 
+/// The bouncing ball's parameters and state.
 #[derive(Clone, Debug)]
 pub struct BouncingBall {
     /// m/s^2

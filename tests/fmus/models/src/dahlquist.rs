@@ -10,21 +10,34 @@ use crate::{
     Causality::*, EnumerationType, FmiVersion, Info, Model, Type, Value, Variability::*, Variable,
 };
 
+/// Value reference of `time`, the independent variable: the simulation time, s (Float64).
 pub const TIME: u32 = 0;
+/// Value reference of the output `x`: the state (Float64).
 pub const X: u32 = 1;
+/// Value reference of the parameter `lambda`: the rate, 1/s (Float64).
 pub const LAMBDA: u32 = 2;
+/// Value reference of the parameter `x0`: the initial state (Float64).
 pub const X0: u32 = 3;
+/// Value reference of the parameter `tolerance`: `settled` once |x| <= tolerance |x0|, in (0, 1)
+/// (Float64).
 pub const TOLERANCE: u32 = 4;
+/// Value reference of the output `steps`: the internal steps taken (UInt64).
 pub const STEPS: u32 = 5;
+/// Value reference of the output `halvings`: the times |x| has halved since the start (Int32).
 pub const HALVINGS: u32 = 6;
+/// Value reference of the output `settled`: whether |x| <= tolerance |x0| (Boolean).
 pub const SETTLED: u32 = 7;
+/// Value reference of the output `regime`: the sign of lambda, as a `Regime` item (Enumeration).
 pub const REGIME: u32 = 8;
 
-/// The values of the `Regime` enumeration.
+/// The `Regime` item `decaying`: lambda < 0.
 pub const DECAYING: i64 = 1;
+/// The `Regime` item `constant`: lambda = 0.
 pub const CONSTANT: i64 = 2;
+/// The `Regime` item `growing`: lambda > 0.
 pub const GROWING: i64 = 3;
 
+/// The test equation's parameters and state.
 #[derive(Clone, Debug)]
 pub struct Dahlquist {
     /// 1/s

@@ -8,6 +8,8 @@
 //! also defines the [`Model`] trait) and `modelDescription.xml` ([`description::model_description`])
 //! both follow from that table. Nothing here knows FMI's C API, and nothing here is our plant.
 
+#![deny(missing_docs)]
+
 pub mod bouncing_ball;
 pub mod dahlquist;
 pub mod oscillator;
@@ -22,7 +24,9 @@ pub use fmu_kit::model::*;
 /// One test FMU: what `cargo xtask test-fmus` packages.
 #[derive(Clone, Copy, Debug)]
 pub struct Packaged {
+    /// what the FMU declares about itself (its identifier names the shared library)
     pub info: Info,
+    /// its variable table
     pub variables: fn() -> &'static [Variable],
     /// its modelDescription.xml
     pub model_description: fn() -> String,

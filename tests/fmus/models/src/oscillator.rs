@@ -7,18 +7,32 @@
 
 use crate::{Causality::*, FmiVersion, Info, Model, Type, Value, Variability::*, Variable};
 
+/// Value reference of the parameter `mass`: m, kg (Real).
 pub const MASS: u32 = 0;
+/// Value reference of the parameter `damping`: the viscous damping c, N s/m (Real).
 pub const DAMPING: u32 = 1;
+/// Value reference of the parameter `stiffness`: the spring stiffness k, N/m (Real).
 pub const STIFFNESS: u32 = 2;
+/// Value reference of the parameter `x0`: the initial position, m (Real).
 pub const X0: u32 = 3;
+/// Value reference of the parameter `v0`: the initial velocity, m/s (Real).
 pub const V0: u32 = 4;
+/// Value reference of the parameter `threshold`: the position above which `above` is true, m
+/// (Real).
 pub const THRESHOLD: u32 = 5;
+/// Value reference of the input `force`: the external force F, held over each step, N (Real).
 pub const FORCE: u32 = 6;
+/// Value reference of the output `position`: x, m (Real).
 pub const POSITION: u32 = 7;
+/// Value reference of the output `velocity`: x', m/s (Real).
 pub const VELOCITY: u32 = 8;
+/// Value reference of the output `crossings`: the sign changes of x since the start, seen at the
+/// internal steps (Integer).
 pub const CROSSINGS: u32 = 9;
+/// Value reference of the output `above`: whether x > threshold (Boolean).
 pub const ABOVE: u32 = 10;
 
+/// The oscillator's parameters, input and state.
 #[derive(Clone, Debug)]
 pub struct Oscillator {
     /// kg
