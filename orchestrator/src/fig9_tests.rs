@@ -12,12 +12,12 @@ fn synthetic() -> Trajectory {
     let mut t = Trajectory::new(vec!["theta_r[1]".into()], Some(1));
     let torques = [1.0, -2.0, 3.0, -4.0];
     for k in 0..5 {
-        let reply = (k < 4).then(|| StepReply {
+        let reply = torques.get(k).map(|&torque| StepReply {
             version: 1,
             seq: k as u64,
             tau_d: vec![0.0],
             brake: vec![true],
-            tau_r: vec![torques[k]],
+            tau_r: vec![torque],
             k_cmd: vec![800.0],
             k_desired: vec![800.0],
             theta_r_desired: vec![1.0],

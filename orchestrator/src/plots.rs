@@ -43,13 +43,16 @@ struct Panel<'a> {
     series: Vec<(String, String)>,
 }
 
+/// One drawn line: its legend name, its (t, value) points, its colour, and whether it is dashed.
+type Line = (String, Vec<(f64, f64)>, RGBColor, bool);
+
 fn figure(path: &Path, cases: &[(&str, &Trajectory)], panels: &[Panel]) -> Result<()> {
     let height = 260 * panels.len() as u32;
     let root = BitMapBackend::new(path, (1000, height)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
     let areas = root.split_evenly((panels.len(), 1));
     for (area, panel) in areas.iter().zip(panels) {
-        let mut lines: Vec<(String, Vec<(f64, f64)>, RGBColor, bool)> = vec![];
+        let mut lines: Vec<Line> = vec![];
         for (ci, (case, traj)) in cases.iter().enumerate() {
             let time = traj.column("time").unwrap_or_default();
             for (si, (label, column)) in panel.series.iter().enumerate() {

@@ -355,10 +355,8 @@ fn a_batch_with_one_bad_value_applies_none() {
 fn null_array_pointers_are_refused() {
     let vr = [0u32];
     let mut value = [0.0];
-    let cases: [(
-        &str,
-        unsafe fn(fmi2Component, &[u32], &mut [f64]) -> fmi2Status,
-    ); 4] = [
+    type Call = unsafe fn(fmi2Component, &[u32], &mut [f64]) -> fmi2Status;
+    let cases: [(&str, Call); 4] = [
         ("get-null-vr", |c, _, v| unsafe {
             fmi2GetReal(c, null(), 1, v.as_mut_ptr())
         }),

@@ -8,6 +8,8 @@
 macro_rules! export_fmi3 {
     ($model:ty) => {
         mod fmi3_exports {
+            // The names, the argument counts (fmi3InstantiateCoSimulation takes 10) and the raw pointers are
+            // fmi3Functions.h's: the C ABI fixes them, so these lints cannot apply here.
             #![allow(non_snake_case, clippy::missing_safety_doc, clippy::too_many_arguments)]
             use $crate::fmi3 as k;
             use $crate::machine::Call;

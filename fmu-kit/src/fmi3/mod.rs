@@ -7,6 +7,8 @@
 //! `variables` holds the getters and setters; `export`, `export_variables` and
 //! `export_refused` hold the macros that write the C functions.
 
+// The names, the argument counts (fmi3InstantiateCoSimulation takes 10) and the raw pointers are
+// fmi3Functions.h's: the C ABI fixes them, so these lints cannot apply here.
 #![allow(non_snake_case, clippy::missing_safety_doc, clippy::too_many_arguments)]
 
 mod export;

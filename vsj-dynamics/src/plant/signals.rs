@@ -117,4 +117,3 @@ pub struct Outputs {
     /// Whether the scheduled impact force acts at this time.
     pub contact: bool,
 }
-
