@@ -57,6 +57,10 @@ enum Command {
         /// bytes per reply
         #[arg(long, default_value_t = 128)]
         reply_bytes: usize,
+        /// decode and validate each request and answer an encoded zero command of its seq and
+        /// joint count (the wire codec without the service); --reply-bytes is then unused
+        #[arg(long)]
+        codec: bool,
     },
     /// Solve times of the soft-grasp policy over the paper's scenario (direct mode), in process:
     /// prints `{"solves", "p50_us", "p99_us", "mean_us"}` as JSON (`orchestrator bench` reads it).
@@ -151,13 +155,13 @@ fn main() -> std::process::ExitCode {
 
 fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();
-    if let Some(Command::Echo { reply_bytes }) = cli.command {
+    if let Some(Command::Echo { reply_bytes, codec }) = cli.command {
         let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         let flag = stop.clone();
         ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed))
             .context("installing the signal handler")?;
         let session = vsj_zenoh::open(cli.zenoh.config()?)?;
-        service::echo(&session, reply_bytes, stop)?;
+        service::echo(&session, reply_bytes, codec, stop)?;
         std::process::exit(0);
     }
     if let Some(Command::SolveBench { runs }) = cli.command {

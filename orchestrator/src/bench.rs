@@ -53,9 +53,72 @@ fn spawn(args: &[&str]) -> Result<ChildGuard> {
     Ok(ChildGuard::adopt(child, endpoint))
 }
 
-/// Round trips of the real protocol against controller-svc (fixed policy) and of raw bytes of
-/// the same sizes against its echo responder, interleaved in rounds.
-fn lockstep_overhead(scenario: &Scenario, rounds: usize) -> Result<(Stats, Stats, usize, usize)> {
+/// The lockstep round trip and its baselines, each in microseconds.
+struct Overhead {
+    /// the real protocol against controller-svc `fixed` (`Controller::step`)
+    proto: Stats,
+    /// the wire codec on both sides against `controller-svc echo --codec`: encode, get/reply,
+    /// decode and validate, without the service
+    codec: Stats,
+    /// raw bytes of the same sizes against `controller-svc echo`
+    raw: Stats,
+    /// the client's codec alone, in process: encode the request, decode and validate the reply
+    client_codec: Stats,
+    request_bytes: usize,
+    reply_bytes: usize,
+}
+
+/// A querier on `vsj/raw/controller/step` in a session of its own to the responder at
+/// `endpoint`, once the responder matches.
+fn echo_querier(endpoint: &str) -> Result<(zenoh::Session, zenoh::query::Querier<'static>)> {
+    let session = vsj_zenoh::open(vsj_zenoh::config(&[], &[endpoint.to_string()], None)?)?;
+    let querier = session
+        .declare_querier("vsj/raw/controller/step")
+        .timeout(Duration::from_secs(2))
+        .wait()
+        .map_err(|e| anyhow!("{e}"))?;
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !querier
+        .matching_status()
+        .wait()
+        .map(|s| s.matching())
+        .unwrap_or(false)
+    {
+        if Instant::now() > deadline {
+            return Err(anyhow!("the echo responder did not come up"));
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    Ok((session, querier))
+}
+
+/// One get/reply of `payload` on `querier`: the reply's bytes.
+fn get_bytes(querier: &zenoh::query::Querier<'static>, payload: Vec<u8>) -> Result<Vec<u8>> {
+    let replies = querier
+        .get()
+        .payload(payload)
+        .encoding(Encoding::Bincode.mime())
+        .wait()
+        .map_err(|e| anyhow!("{e}"))?;
+    let reply = replies
+        .recv_timeout(Duration::from_secs(2))
+        .map_err(|e| anyhow!("{e}"))?
+        .ok_or_else(|| anyhow!("no echo reply"))?;
+    reply
+        .result()
+        .map(|s| s.payload().to_bytes().into_owned())
+        .map_err(|e| {
+            anyhow!(
+                "the echo refused: {}",
+                String::from_utf8_lossy(&e.payload().to_bytes())
+            )
+        })
+}
+
+/// Round trips of the real protocol against controller-svc (fixed policy), of the codec against
+/// its codec echo, and of raw bytes of the same sizes against its echo responder, interleaved in
+/// rounds; and the client's codec in process.
+fn lockstep_overhead(scenario: &Scenario, rounds: usize) -> Result<Overhead> {
     let e = &scenario.experiment;
     let mut slave = Slave::open(
         &scenario.fmu.path,
@@ -100,30 +163,12 @@ fn lockstep_overhead(scenario: &Scenario, rounds: usize) -> Result<(Stats, Stats
         .map_err(|e| anyhow!("{e}"))?
         .len();
     let echo = spawn(&["echo", "--reply-bytes", &reply_bytes.to_string()])?;
-    let raw_session = vsj_zenoh::open(vsj_zenoh::config(
-        &[],
-        std::slice::from_ref(&echo.endpoint),
-        None,
-    )?)?;
-    let raw = raw_session
-        .declare_querier("vsj/raw/controller/step")
-        .timeout(Duration::from_secs(2))
-        .wait()
-        .map_err(|e| anyhow!("{e}"))?;
-    let deadline = Instant::now() + Duration::from_secs(10);
-    while !raw
-        .matching_status()
-        .wait()
-        .map(|s| s.matching())
-        .unwrap_or(false)
-    {
-        if Instant::now() > deadline {
-            return Err(anyhow!("the echo responder did not come up"));
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    let codec_echo = spawn(&["echo", "--codec"])?;
+    let (_raw_session, raw) = echo_querier(&echo.endpoint)?;
+    let (_codec_session, coded) = echo_querier(&codec_echo.endpoint)?;
+    let joints = wiring.joints();
     let payload = vec![0u8; request_bytes];
-    let (mut proto, mut bytes) = (vec![], vec![]);
+    let (mut proto, mut bytes, mut codec_trips, mut client) = (vec![], vec![], vec![], vec![]);
     let mut seq = 1u64;
     for round in 0..rounds {
         for _ in 0..10 {
@@ -134,30 +179,50 @@ fn lockstep_overhead(scenario: &Scenario, rounds: usize) -> Result<(Stats, Stats
             };
             let start = Instant::now();
             controller
-                .step(&request, wiring.joints())
+                .step(&request, joints)
                 .map_err(|e| anyhow!("{e}"))?;
+            let proto_us = start.elapsed().as_secs_f64() * 1e6;
+            let start = Instant::now();
+            get_bytes(&raw, payload.clone())?;
+            let raw_us = start.elapsed().as_secs_f64() * 1e6;
+            let start = Instant::now();
+            let encoded = codec::encode(&request, Encoding::Bincode).map_err(|e| anyhow!("{e}"))?;
+            let answer = get_bytes(&coded, encoded)?;
+            let reply =
+                codec::decode_reply(&answer, Encoding::Bincode, joints, &request.state.theta_r)
+                    .map_err(|e| anyhow!("the codec echo's reply: {e}"))?;
+            let codec_us = start.elapsed().as_secs_f64() * 1e6;
+            if reply.seq != seq || answer.len() != reply_bytes {
+                return Err(anyhow!(
+                    "the codec echo answered seq {} in {} B (expected {seq} in {reply_bytes} B)",
+                    reply.seq,
+                    answer.len()
+                ));
+            }
+            let start = Instant::now();
+            let encoded = codec::encode(&request, Encoding::Bincode).map_err(|e| anyhow!("{e}"))?;
+            let decoded =
+                codec::decode_reply(&answer, Encoding::Bincode, joints, &request.state.theta_r)
+                    .map_err(|e| anyhow!("{e}"))?;
+            let client_us = start.elapsed().as_secs_f64() * 1e6;
+            std::hint::black_box((encoded, decoded));
             if round > 0 {
-                proto.push(start.elapsed().as_secs_f64() * 1e6);
+                proto.push(proto_us);
+                bytes.push(raw_us);
+                codec_trips.push(codec_us);
+                client.push(client_us);
             }
             seq += 1;
-            let start = Instant::now();
-            let replies = raw
-                .get()
-                .payload(payload.clone())
-                .encoding(Encoding::Bincode.mime())
-                .wait()
-                .map_err(|e| anyhow!("{e}"))?;
-            let reply = replies
-                .recv_timeout(Duration::from_secs(2))
-                .map_err(|e| anyhow!("{e}"))?
-                .ok_or_else(|| anyhow!("no echo reply"))?;
-            let _ = reply.result().map(|s| s.payload().to_bytes().len());
-            if round > 0 {
-                bytes.push(start.elapsed().as_secs_f64() * 1e6);
-            }
         }
     }
-    Ok((stats(proto), stats(bytes), request_bytes, reply_bytes))
+    Ok(Overhead {
+        proto: stats(proto),
+        codec: stats(codec_trips),
+        raw: stats(bytes),
+        client_codec: stats(client),
+        request_bytes,
+        reply_bytes,
+    })
 }
 
 fn wall(cmd: &mut Command) -> Result<f64> {
@@ -246,7 +311,15 @@ pub fn run(scenario_path: &Path, out: &Path, rounds: usize) -> Result<String> {
     let scenario = Scenario::load(scenario_path)?;
     let exe = std::env::current_exe()?;
     let tmp = std::env::temp_dir().join(format!("vsj-bench-{}", std::process::id()));
-    let (proto, raw, request_bytes, reply_bytes) = lockstep_overhead(&scenario, rounds)?;
+    let overhead = lockstep_overhead(&scenario, rounds)?;
+    let Overhead {
+        proto,
+        raw,
+        codec: coded,
+        client_codec,
+        request_bytes,
+        reply_bytes,
+    } = &overhead;
     let orchestrate = |controller: &str, out: &str| {
         let mut c = Command::new(&exe);
         c.args(["run", "--no-plots", "--controller", controller, "--out"])
@@ -281,7 +354,7 @@ pub fn run(scenario_path: &Path, out: &Path, rounds: usize) -> Result<String> {
         "| measurement | value | baseline (same run) | ratio | target |\n|---|---|---|---|---|\n",
     );
     md.push_str(&format!(
-        "| lockstep round trip per step (encode, Zenoh get/reply to controller-svc `fixed`, decode), p50 | {:.0} us | raw Zenoh get/reply of the same sizes ({request_bytes} B / {reply_bytes} B) to a separate process: {:.0} us | {:.2}x | <= 1.2x |\n",
+        "| lockstep round trip per step (encode, Zenoh get/reply to controller-svc `fixed`, decode), p50 | {:.0} us | raw Zenoh get/reply of the same sizes ({request_bytes} B / {reply_bytes} B) to a separate process: {:.0} us | {:.2}x | <= 1.1x (aim) |\n",
         proto.p50, raw.p50, proto.p50 / raw.p50
     ));
     md.push_str(&format!(
@@ -296,6 +369,14 @@ pub fn run(scenario_path: &Path, out: &Path, rounds: usize) -> Result<String> {
         raw.p99,
         proto.p99 / raw.p99
     ));
+    md.push_str(&format!(
+        "| the codec alone over the same link: encode, Zenoh get/reply to `controller-svc echo --codec` (decodes and validates, encodes a zero command), decode and validate, p50 | {:.0} us | raw: {:.0} us | {:.2}x | |\n",
+        coded.p50, raw.p50, coded.p50 / raw.p50
+    ));
+    md.push_str(&format!(
+        "| the client's codec in process (encode the request, decode and validate the reply), p50 | {:.1} us | raw: {:.0} us | {:.3}x | |\n",
+        client_codec.p50, raw.p50, client_codec.p50 / raw.p50
+    ));
     md.push_str(&format!("| FMU alone through the `fmi` crate: {simulated} s scenario at default accuracy, every output read each step (after loading) | {:.2} ms | {simulated} s simulated | {:.0}x real time | >= 1000x |\n", fmu_loop * 1e3, simulated / fmu_loop));
     match fmpy {
         Some(f) => md.push_str(&format!("| FMU alone, {simulated} s scenario: `orchestrator run --controller none` (whole process, FMU unzip included) | {:.3} s | `fmpy.simulate_fmu`: {:.3} s | {:.2}x faster | faster than fmpy |\n", none, f, f / none)),
@@ -304,6 +385,16 @@ pub fn run(scenario_path: &Path, out: &Path, rounds: usize) -> Result<String> {
     md.push_str(&format!("| CDEOLOC solve per control step (soft-grasp, in process), p50 | {:.0} us | control period {:.0} us | {:.3} | |\n", solve.p50, period_us, solve.p50 / period_us));
     md.push_str(&format!("| CDEOLOC solve per control step, p99 | {:.0} us | control period {:.0} us | {:.3} | p99 < 2000 us |\n", solve.p99, period_us, solve.p99 / period_us));
     md.push_str(&format!("| full paper scenario with soft-grasp: `orchestrator run` (process start, controller spawn, FMU unzip) | {:.3} s | {simulated} s simulated | {:.1}x real time | < 0.5 s |\n", soft, simulated / soft));
+    md.push_str(&format!(
+        "\nWhere the lockstep round trip's p50 goes beyond raw Zenoh's ({:.0} us): the wire codec on both sides, {:.0} us \
+         (the codec echo's p50 less raw's; the client's share in process is {:.1} us), and the service itself, {:.0} us \
+         (the protocol's p50 less the codec echo's: the run registry, the policy, the stiffness publication and the \
+         hand-off to a worker thread). Differences of medians, so they are estimates, not a partition.\n",
+        proto.p50 - raw.p50,
+        coded.p50 - raw.p50,
+        client_codec.p50,
+        proto.p50 - coded.p50
+    ));
     md.push_str("\nThe FMU through its C ABI in process is also measured by criterion: `cargo bench -p plant-fmu --bench fmu`.\n");
     md.push_str("The integrator's cost was profiled with callgrind before tuning (`valgrind --tool=callgrind target/release/examples/scenario`): the equations of motion dominate, so the gains came from fewer evaluations (an error scale relative to each state's magnitude) rather than from the integrator's bookkeeping.\n");
     if let Some(dir) = out.parent() {

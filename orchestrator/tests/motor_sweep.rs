@@ -1,7 +1,8 @@
 //! The motor study's features through the real artefacts: a tied axis reaches the FMU and the
 //! controller (the commanded torque saturates at the swept controller limit, the torque the FMU
 //! applies at the swept plant limit), a settings axis is checked before any run, a two-axis grid
-//! writes the ratios and heatmap.png, and fig. 9's rebuilt reference is ABSMC's own.
+//! writes the ratios and heatmap.png. That fig. 9's rebuilt reference is ABSMC's own is
+//! checked by controller-svc/tests/fig9_replay.rs (the orchestrator does not depend on the controller).
 
 mod common;
 
@@ -226,68 +227,5 @@ fn a_torque_by_speed_grid_writes_ratios_and_a_heatmap_and_bad_settings_run_nothi
         table.contains("| 10 | 20 |"),
         "every ratio is below 2: {table}"
     );
-    let _ = std::fs::remove_dir_all(&dir);
-}
-
-#[test]
-fn the_rebuilt_reference_is_the_one_absmc_tracked() {
-    let dir = temp_dir("fig9");
-    let path = short(&dir, "fig9", 2.5);
-    let out = dir.join("out");
-    let (fig, _) = orchestrator::fig9::run(
-        &path,
-        None,
-        2.0,
-        &orchestrator::app::Network {
-            run: "fig9-test".into(),
-            ..Default::default()
-        },
-        Some(&out),
-    )
-    .unwrap();
-    assert!(out.join("fig9.png").exists() && out.join("fig9.md").exists());
-    // Replay the controller's own ABSMC (the scenario's gains) on the recorded measurements and
-    // targets: its torques are the recorded commands, and its reference is the rebuilt one.
-    let (header, rows) =
-        orchestrator::record::Trajectory::read_csv_columns(&out.join("trajectory.csv")).unwrap();
-    let col = |name: &str| {
-        let i = header.iter().position(|h| h == name).unwrap();
-        rows.iter().map(|r| r[i]).collect::<Vec<f64>>()
-    };
-    let scenario = Scenario::load(&path).unwrap();
-    let absmc: controller::absmc::AbsmcConfig = scenario.controller.settings["soft_grasp"]["absmc"]
-        .clone()
-        .try_into()
-        .unwrap();
-    let dt = scenario.experiment.step;
-    for (m, motor) in fig.motors.iter().enumerate() {
-        let i = m + 1;
-        let (time, theta, rate) = (
-            col("time"),
-            col(&format!("theta_r[{i}]")),
-            col(&format!("theta_r_dot[{i}]")),
-        );
-        let (target, torque) = (
-            col(&format!("cmd.theta_r_desired[{i}]")),
-            col(&format!("cmd.tau_r[{i}]")),
-        );
-        let mut replay = controller::absmc::Absmc::new(absmc.clone()).unwrap();
-        let mut j = 0;
-        for k in 0..time.len() - 1 {
-            let tau = replay.update(dt, theta[k], rate[k], target[k]).unwrap();
-            assert_eq!(tau, torque[k], "motor {i}, t = {}", time[k]);
-            if time[k] >= 2.0 {
-                let rebuilt = motor.reference[j];
-                let own = replay.last_terms().reference.theta;
-                assert!(
-                    (rebuilt - own).abs() < 1e-9,
-                    "t = {}: {rebuilt} vs {own}",
-                    time[k]
-                );
-                j += 1;
-            }
-        }
-        assert_eq!(j, motor.reference.len());
-    }
     let _ = std::fs::remove_dir_all(&dir);
 }

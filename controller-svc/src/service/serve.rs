@@ -355,8 +355,17 @@ fn total_status(
 }
 
 /// A raw responder for benchmarks: answers every query on `vsj/*/controller/step` with
-/// `reply_bytes` fixed bytes, decoding nothing. It is the baseline that the lockstep overhead is measured against.
-pub fn echo(session: &Session, reply_bytes: usize, stop: Arc<AtomicBool>) -> Result<()> {
+/// `reply_bytes` fixed bytes, decoding nothing. It is the baseline that the lockstep overhead is
+/// measured against. With `codec`, it decodes and validates each request as the service does and
+/// answers a zero command of the request's seq and joint count, encoded in the request's encoding:
+/// the wire codec on both sides without the service's registry, policy or publication, so that
+/// the bench can split the overhead into those two parts.
+pub fn echo(
+    session: &Session,
+    reply_bytes: usize,
+    codec: bool,
+    stop: Arc<AtomicBool>,
+) -> Result<()> {
     let queryable = session
         .declare_queryable(keys::STEP_ALL_RUNS)
         .wait()
@@ -369,13 +378,52 @@ pub fn echo(session: &Session, reply_bytes: usize, stop: Arc<AtomicBool>) -> Res
     let reply = vec![0u8; reply_bytes];
     while !stop.load(Ordering::Relaxed) {
         if let Ok(Some(query)) = queryable.recv_timeout(Duration::from_millis(100)) {
-            let _ = query
-                .reply(query.key_expr().clone(), reply.clone())
-                .encoding(Encoding::Bincode.mime())
-                .wait();
+            let _ = if codec {
+                match codec_echo(&query) {
+                    Ok((bytes, encoding)) => query
+                        .reply(query.key_expr().clone(), bytes)
+                        .encoding(encoding.mime())
+                        .wait(),
+                    Err(e) => query.reply_err(e).wait(),
+                }
+            } else {
+                query
+                    .reply(query.key_expr().clone(), reply.clone())
+                    .encoding(Encoding::Bincode.mime())
+                    .wait()
+            };
         }
     }
     Ok(())
+}
+
+/// The codec echo's answer to `query`: its request decoded and validated, and a zero command of
+/// its seq and joint count encoded in its encoding.
+fn codec_echo(query: &Query) -> Result<(Vec<u8>, Encoding), String> {
+    let encoding = query
+        .encoding()
+        .map(|e| Encoding::from_mime(&e.to_string()))
+        .unwrap_or(Encoding::Bincode);
+    let payload = query
+        .payload()
+        .map(|p| p.to_bytes().into_owned())
+        .unwrap_or_default();
+    let request =
+        codec::decode_request(&payload, encoding, None).map_err(|(_, e)| e.to_string())?;
+    let n = request.state.q.len();
+    let command = vsj_protocol::StepReply {
+        version: vsj_protocol::VERSION,
+        seq: request.seq,
+        tau_d: vec![0.0; n],
+        brake: vec![false; n],
+        tau_r: vec![0.0; n],
+        k_cmd: vec![0.0; n],
+        k_desired: vec![0.0; n],
+        theta_r_desired: vec![0.0; n],
+        stats: None,
+    };
+    let bytes = codec::encode(&command, encoding).map_err(|e| e.to_string())?;
+    Ok((bytes, encoding))
 }
 
 #[cfg(test)]
