@@ -48,6 +48,10 @@ struct Cli {
     /// 2 workers served 100 concurrent runs no faster than 1 (docs/load.md), hence the default
     #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1024))]
     workers: u32,
+    /// stop when standard input reaches its end (so that a parent's death, even by SIGKILL, stops
+    /// the controller it started: the orchestrator holds the other end of the controllers it spawns)
+    #[arg(long)]
+    stop_with_stdin: bool,
 }
 
 #[derive(Subcommand)]
@@ -131,6 +135,15 @@ fn serve(cli: &Cli) -> anyhow::Result<()> {
     let flag = stop.clone();
     ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed))
         .context("installing the signal handler")?;
+    if cli.stop_with_stdin {
+        let flag = stop.clone();
+        std::thread::spawn(move || {
+            let mut sink = [0u8; 64];
+            while matches!(std::io::Read::read(&mut std::io::stdin(), &mut sink), Ok(n) if n > 0) {}
+            eprintln!("controller-svc: standard input ended (--stop-with-stdin)");
+            flag.store(true, std::sync::atomic::Ordering::Relaxed);
+        });
+    }
     let session = vsj_zenoh::open(cli.zenoh.config()?)?;
     let status = service::serve_scope(&session, svc, workers, scope, stop)?;
     eprintln!(

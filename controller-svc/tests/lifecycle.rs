@@ -1,12 +1,13 @@
 //! A run's state over its life, through the built binary and real Zenoh on loopback: freed when its
 //! orchestrator's token goes away, or after the idle timeout without one; unused per-run settings
-//! expire; `vsj/@service/status` tells. Every process started here is stopped by its PID.
+//! expire; `vsj/@service/status` tells; its publications start once a subscriber is known and then
+//! come every step. Every process started here is stopped by its PID.
 
 use controller::service::Status;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 use vsj_protocol::codec::{self, Encoding};
-use vsj_protocol::{keys, PlantState, StepReply, StepRequest, VERSION};
+use vsj_protocol::{keys, PlantState, StepReply, StepRequest, StiffnessSample, VERSION};
 use zenoh::Wait;
 
 struct Proc(Child);
@@ -179,4 +180,58 @@ fn the_run_namespace_does_not_reach_the_status_key() {
         assert!(replies.recv().is_err(), "{key} was answered");
     }
     assert_eq!(status(&session).served, 0);
+}
+
+#[test]
+fn publications_start_when_a_subscriber_is_known_and_then_come_every_step_in_order() {
+    // Without a subscriber the service skips building its publications (nobody would get them);
+    // once Zenoh has told it of one, every step publishes again, in order.
+    let (_svc, session) = start(&["--policy", "fixed"]);
+    for seq in 0..5 {
+        assert_eq!(step(&session, "pub", seq).seq, seq);
+    }
+    let samples = session
+        .declare_subscriber(keys::stiffness("pub"))
+        .wait()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let mut seq = 5;
+    let first = loop {
+        step(&session, "pub", seq);
+        seq += 1;
+        if let Ok(Some(sample)) = samples.recv_timeout(Duration::from_millis(20)) {
+            let s: StiffnessSample =
+                codec::decode(&sample.payload().to_bytes(), Encoding::Bincode).unwrap();
+            break s.seq;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "no stiffness sample after {seq} steps"
+        );
+    };
+    assert!((5..seq).contains(&first), "sample of step {first}");
+    // Every later step's sample, exactly once and in order (the ones before `seq` may be in
+    // flight: drain them first).
+    let mut expected = first + 1;
+    while expected < seq {
+        let sample = samples
+            .recv_timeout(Duration::from_secs(2))
+            .unwrap()
+            .unwrap();
+        let s: StiffnessSample =
+            codec::decode(&sample.payload().to_bytes(), Encoding::Bincode).unwrap();
+        assert_eq!(s.seq, expected);
+        expected += 1;
+    }
+    for _ in 0..20 {
+        step(&session, "pub", seq);
+        let sample = samples.recv_timeout(Duration::from_secs(2)).unwrap();
+        let s: StiffnessSample = codec::decode(
+            &sample.expect("a sample every step").payload().to_bytes(),
+            Encoding::Bincode,
+        )
+        .unwrap();
+        assert_eq!((s.seq, s.run.as_str()), (seq, "pub"));
+        seq += 1;
+    }
 }

@@ -142,11 +142,17 @@ pub fn serve(options: Options) -> Result<()> {
         });
         tokio::spawn(web::tick(app.clone()));
         println!("{READY}http://{bound}/");
-        eprintln!(
+        // One write for the whole line: an orchestrator that started this dashboard shares its
+        // stderr, and eprintln! writes piece by piece, so their lines could interleave.
+        let line = format!(
             "vsj-dashboard: Zenoh {mode}, listening on {listen:?}, connecting to {connect:?}; \
-             subscribed to {:?}",
+             subscribed to {:?}\n",
             ingest::KEYS
         );
+        {
+            use std::io::Write;
+            let _ = std::io::stderr().write_all(line.as_bytes());
+        }
         axum::serve(listener, web::router(app))
             .with_graceful_shutdown(stopped(options.stop_with_stdin))
             .await

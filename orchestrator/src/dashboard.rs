@@ -175,11 +175,13 @@ impl Beside {
             }
         });
         if let Err(e) = handler {
-            eprintln!("dashboard: cannot handle Ctrl-C ({e}); it stops when the run ends");
+            say(&format!(
+                "dashboard: cannot handle Ctrl-C ({e}); it stops when the run ends"
+            ));
         } else {
             beside.signals = Some(rx);
         }
-        eprintln!("dashboard: {url}");
+        say(&format!("dashboard: {url}"));
         beside.endpoint = Some(endpoint);
         beside.url = Some(url);
         Ok(beside)
@@ -197,7 +199,7 @@ impl Beside {
     pub fn hold(self, failure: Option<&anyhow::Error>) {
         self.holding.store(true, Ordering::SeqCst);
         if let (Some(e), Some(_)) = (failure, &self.signals) {
-            eprintln!("the run failed: {e:#}");
+            say(&format!("the run failed: {e:#}"));
         }
         let exited = |child: &Mutex<Option<Child>>| {
             child
@@ -208,10 +210,10 @@ impl Beside {
         };
         if let Some(signals) = &self.signals {
             if !exited(&self.child) {
-                eprintln!(
+                say(&format!(
                     "dashboard: still serving {}; Ctrl-C to stop it",
                     self.url.as_deref().unwrap_or("")
-                );
+                ));
                 while signals.recv_timeout(Duration::from_millis(200)).is_err() {
                     if exited(&self.child) {
                         break;
@@ -230,6 +232,14 @@ impl Drop for Beside {
 }
 
 /// Reads the child's stdout until the ready line; returns its URL.
+/// Writes `line` and its newline to stderr in one `write`: the dashboard child writes to the
+/// same stderr, and `eprintln!` (stderr is unbuffered) issues a write per piece, so another
+/// process's line could land inside this one. A pipe keeps a write of up to 4096 bytes whole.
+fn say(line: &str) {
+    use std::io::Write;
+    let _ = std::io::stderr().write_all(format!("{line}\n").as_bytes());
+}
+
 fn ready_url(child: &mut Child, wait: Duration) -> Result<String> {
     let stdout = child.stdout.take().context("the dashboard's stdout")?;
     let (tx, rx) = std::sync::mpsc::channel();

@@ -45,7 +45,7 @@ impl ChildGuard {
         let _ = self.child.wait();
         let mut cmd = Command::new(&self.binary);
         cmd.args(&self.args)
-            .stdin(Stdio::null())
+            .stdin(Stdio::piped())
             .stdout(Stdio::null());
         match &self.log {
             Some(path) => {
@@ -119,17 +119,26 @@ pub fn spawn_controller_with(
     let port = free_port()?;
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let binary = controller_binary();
-    let mut args: Vec<std::ffi::OsString> = ["--listen", &endpoint, "--policy", policy]
-        .iter()
-        .map(Into::into)
-        .collect();
+    // --stop-with-stdin: the child's stdin is a pipe whose write end only this process holds
+    // (Rust opens it close-on-exec), so the controller stops when this process ends, even by
+    // SIGKILL, when no Drop runs.
+    let mut args: Vec<std::ffi::OsString> = [
+        "--listen",
+        &endpoint,
+        "--policy",
+        policy,
+        "--stop-with-stdin",
+    ]
+    .iter()
+    .map(Into::into)
+    .collect();
     args.extend(extra.iter().map(Into::into));
     if let Some(config) = config {
         args.push("--config".into());
         args.push(config.into());
     }
     let mut cmd = Command::new(&binary);
-    cmd.args(&args).stdin(Stdio::null()).stdout(Stdio::null());
+    cmd.args(&args).stdin(Stdio::piped()).stdout(Stdio::null());
     match log {
         Some(path) => {
             let file = std::fs::File::create(path)

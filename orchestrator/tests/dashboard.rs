@@ -183,8 +183,37 @@ fn orchestrator_dashboard_runs_vsj_dashboard_with_its_arguments() {
     assert!(String::from_utf8_lossy(&o.stdout).contains("--allow-remote"));
 }
 
+/// The PIDs of `parent`'s children named `name` (from /proc/*/stat).
+fn children_named(parent: u32, name: &str) -> Vec<u32> {
+    let mut found = vec![];
+    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(stat) = std::fs::read_to_string(entry.path().join("stat")) else {
+            continue;
+        };
+        // pid (comm) state ppid ...
+        let (Some(open), Some(close)) = (stat.find('('), stat.rfind(')')) else {
+            continue;
+        };
+        let comm = &stat[open + 1..close];
+        let ppid = stat[close + 1..].split_whitespace().nth(1);
+        if comm == name && ppid == Some(&parent.to_string()) {
+            found.extend(stat[..open].trim().parse::<u32>());
+        }
+    }
+    found
+}
+
+/// Whether process `pid` has ended (gone, or a zombie waiting to be reaped).
+fn ended(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).map_or(true, |stat| {
+        stat.rfind(')')
+            .and_then(|close| stat[close + 1..].split_whitespace().next())
+            == Some("Z")
+    })
+}
+
 #[test]
-fn a_killed_orchestrator_takes_its_dashboard_along() {
+fn a_killed_orchestrator_takes_its_dashboard_and_its_controller_along() {
     dashboard_binary_exists();
     let out = std::env::temp_dir().join(format!("vsj-dash-kill-{}", std::process::id()));
     let child = orchestrator()
@@ -213,7 +242,29 @@ fn a_killed_orchestrator_takes_its_dashboard_along() {
         })
         .expect("no URL printed");
     assert!(get(&address, "/api/status").is_ok());
-    // SIGKILL: no handler runs; the dashboard sees its stdin close
+    // The dashboard comes up first; the controller is spawned next.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let controllers = loop {
+        let found = children_named(run.0.id(), "controller-svc");
+        if !found.is_empty() || Instant::now() > deadline {
+            break found;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    assert_eq!(controllers.len(), 1, "the spawned controller");
+    // If the controller outlives the orchestrator, this test still stops it, by its PID.
+    struct KillAtEnd(u32);
+    impl Drop for KillAtEnd {
+        fn drop(&mut self) {
+            if !ended(self.0) {
+                let _ = Command::new("kill")
+                    .args(["-KILL", &self.0.to_string()])
+                    .status();
+            }
+        }
+    }
+    let _controller = KillAtEnd(controllers[0]);
+    // SIGKILL: no handler runs; the dashboard and the controller see their stdin close
     run.0.kill().unwrap();
     run.0.wait().unwrap();
     let deadline = Instant::now() + Duration::from_secs(5);
@@ -221,6 +272,13 @@ fn a_killed_orchestrator_takes_its_dashboard_along() {
         assert!(
             Instant::now() < deadline,
             "the dashboard outlived a killed orchestrator"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    while !ended(controllers[0]) {
+        assert!(
+            Instant::now() < deadline,
+            "the controller outlived a killed orchestrator"
         );
         std::thread::sleep(Duration::from_millis(50));
     }

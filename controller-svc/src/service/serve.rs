@@ -269,7 +269,8 @@ pub fn serve_scope(
     std::thread::scope(|scope| {
         for (shard, inbox) in shards.iter().zip(inboxes) {
             let stop = &stop;
-            scope.spawn(move || work(session, shard, inbox, stop));
+            let chunk = &chunk;
+            scope.spawn(move || work(session, chunk, shard, inbox, stop));
         }
     });
     Ok(total_status(&shards, &pending, &overloaded))
@@ -278,11 +279,12 @@ pub fn serve_scope(
 /// One worker: its runs' requests and end notices, in order, and the periodic freeing of its runs.
 fn work(
     session: &Session,
+    chunk: &str,
     shard: &Mutex<Service>,
     inbox: std::sync::mpsc::Receiver<Event>,
     stop: &AtomicBool,
 ) {
-    let publisher = Publisher::start(session);
+    let publisher = Publisher::start(session, chunk);
     let mut last_sweep = Instant::now();
     while !stop.load(Ordering::Relaxed) {
         let event = match inbox.recv_timeout(SWEEP_PERIOD) {
