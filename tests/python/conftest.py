@@ -5,8 +5,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 FMU = ROOT / "target" / "fmu" / "vsj_space_manipulator.fmu"
 
 # A test that hangs fails with its traceback after this many seconds and the others run on
-# (pytest-timeout); without it one hang used up the whole CI budget. The slowest test takes about
-# a minute on 2 cores, so this only catches hangs.
+# (pytest-timeout); without it one hang used up the whole CI budget. The slowest test takes
+# about 10 s on 2 cores (pytest --durations=10), so this only catches hangs.
 PER_TEST_SECONDS = 600
 
 

@@ -8,7 +8,7 @@
 //! Zenoh: 1.16-1.23x with them, 1.11-1.16x without, over ten runs each). A matching listener per
 //! key keeps a flag, so the check is an atomic load per step; Zenoh calls it shortly after a
 //! subscriber comes or goes, and from then on every step publishes, in order
-//! (tests/lifecycle.rs). Asking `matching_status` at each step instead cost about 7 us.
+//! (tests/lifecycle.rs).
 
 use super::registry::Served;
 use anyhow::{anyhow, Result};

@@ -221,9 +221,7 @@ pub fn serve_scope(
                 Ok(()) => {}
                 Err(std::sync::mpsc::TrySendError::Full(Event::Request(query))) => {
                     step_overloaded.fetch_add(1, Ordering::Relaxed);
-                    let encoding = query
-                        .encoding()
-                        .map_or(Encoding::Bincode, |e| Encoding::from_mime(&e.to_string()));
+                    let encoding = encoding_of(&query);
                     let refusal = Answer::Refuse(Refusal {
                         seq: 0,
                         error: WireError::new(
@@ -312,15 +310,26 @@ fn work(
     }
 }
 
-fn serve_query(shard: &Mutex<Service>, publisher: &Publisher, query: &Query) {
-    let key = query.key_expr().as_str().to_string();
-    let encoding = query
+/// A step query's encoding (bincode when it names none).
+fn encoding_of(query: &Query) -> Encoding {
+    query
         .encoding()
-        .map_or(Encoding::Bincode, |e| Encoding::from_mime(&e.to_string()));
+        .map_or(Encoding::Bincode, |e| Encoding::from_mime(&e.to_string()))
+}
+
+/// A step query's encoding and payload (empty when it has none).
+fn request_of(query: &Query) -> (Encoding, Vec<u8>) {
+    let encoding = encoding_of(query);
     let payload = query
         .payload()
         .map(|p| p.to_bytes().into_owned())
         .unwrap_or_default();
+    (encoding, payload)
+}
+
+fn serve_query(shard: &Mutex<Service>, publisher: &Publisher, query: &Query) {
+    let key = query.key_expr().as_str().to_string();
+    let (encoding, payload) = request_of(query);
     let result = {
         let mut service = lock(shard);
         match keys::run_of(&key) {
@@ -402,14 +411,7 @@ pub fn echo(
 /// The codec echo's answer to `query`: its request decoded and validated, and a zero command of
 /// its seq and joint count encoded in its encoding.
 fn codec_echo(query: &Query) -> Result<(Vec<u8>, Encoding), String> {
-    let encoding = query
-        .encoding()
-        .map(|e| Encoding::from_mime(&e.to_string()))
-        .unwrap_or(Encoding::Bincode);
-    let payload = query
-        .payload()
-        .map(|p| p.to_bytes().into_owned())
-        .unwrap_or_default();
+    let (encoding, payload) = request_of(query);
     let request =
         codec::decode_request(&payload, encoding, None).map_err(|(_, e)| e.to_string())?;
     let n = request.state.q.len();
