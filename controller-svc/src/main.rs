@@ -44,6 +44,11 @@ struct Cli {
     /// went away, unless a request or the token comes back first
     #[arg(long, value_name = "SECONDS", default_value_t = service::Limits::default().end_grace.as_secs_f64())]
     end_grace_s: f64,
+    /// serve a run's step on Zenoh's receive thread, without the hand-off to a worker, when its
+    /// last step took less than this many microseconds to handle and nothing is queued before it
+    /// (0: every step goes to a worker)
+    #[arg(long, value_name = "US", default_value_t = service::Limits::default().inline_below.as_micros() as u64)]
+    inline_below_us: u64,
     /// worker threads; each run is handled by one of them, in order. On the 2-core reference host,
     /// 2 workers served 100 concurrent runs no faster than 1 (docs/load.md), hence the default
     #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1024))]
@@ -65,6 +70,11 @@ enum Command {
         /// joint count (the wire codec without the service); --reply-bytes is then unused
         #[arg(long)]
         codec: bool,
+        /// answer on Zenoh's receive thread, in the queryable's callback (as the service serves a
+        /// cheap run's steps), instead of taking each query from Zenoh's FIFO channel on a thread
+        /// of its own
+        #[arg(long)]
+        in_callback: bool,
     },
     /// Solve times of the soft-grasp policy over the paper's scenario (direct mode), in process:
     /// prints `{"solves", "p50_us", "p99_us", "mean_us"}` as JSON (`orchestrator bench` reads it).
@@ -128,6 +138,7 @@ fn serve(cli: &Cli) -> anyhow::Result<()> {
         max_payload: cli.max_payload,
         idle_timeout,
         end_grace,
+        inline_below: std::time::Duration::from_micros(cli.inline_below_us),
     };
     let svc = service::Service::new(settings, cli.policy)?.with_limits(limits);
     let workers = cli.workers as usize;
@@ -168,13 +179,18 @@ fn main() -> std::process::ExitCode {
 
 fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();
-    if let Some(Command::Echo { reply_bytes, codec }) = cli.command {
+    if let Some(Command::Echo {
+        reply_bytes,
+        codec,
+        in_callback,
+    }) = cli.command
+    {
         let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         let flag = stop.clone();
         ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed))
             .context("installing the signal handler")?;
         let session = vsj_zenoh::open(cli.zenoh.config()?)?;
-        service::echo(&session, reply_bytes, codec, stop)?;
+        service::echo(&session, reply_bytes, codec, in_callback, stop)?;
         std::process::exit(0);
     }
     if let Some(Command::SolveBench { runs }) = cli.command {

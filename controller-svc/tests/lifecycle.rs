@@ -1,7 +1,8 @@
 //! A run's state over its life, through the built binary and real Zenoh on loopback: freed when its
 //! orchestrator's token goes away, or after the idle timeout without one; unused per-run settings
 //! expire; `vsj/@service/status` tells; its publications start once a subscriber is known and then
-//! come every step. Every process started here is stopped by its PID.
+//! come every step; a cheap run's steps are served on Zenoh's receive thread, in order. Every
+//! process started here is stopped by its PID.
 
 use controller::service::Status;
 use std::process::{Child, Command, Stdio};
@@ -78,8 +79,12 @@ fn wait_for(session: &zenoh::Session, limit: Duration, done: impl Fn(&Status) ->
     }
 }
 
-/// Sends one step of `run` and returns its reply.
-fn step(session: &zenoh::Session, run: &str, seq: u64) -> StepReply {
+/// Sends one step of `run`, without waiting for its reply.
+fn send_step(
+    session: &zenoh::Session,
+    run: &str,
+    seq: u64,
+) -> zenoh::handlers::FifoChannelHandler<zenoh::query::Reply> {
     let request = StepRequest {
         version: VERSION,
         run: run.into(),
@@ -89,16 +94,31 @@ fn step(session: &zenoh::Session, run: &str, seq: u64) -> StepReply {
         contact: false,
         state: PlantState::zeros(2),
     };
-    let replies = session
+    session
         .get(keys::step(run))
         .payload(codec::encode(&request, Encoding::Bincode).unwrap())
         .encoding(Encoding::Bincode.mime())
         .timeout(Duration::from_secs(2))
         .wait()
-        .unwrap();
+        .unwrap()
+}
+
+/// The reply to a step sent by [`send_step`].
+fn reply_of(replies: zenoh::handlers::FifoChannelHandler<zenoh::query::Reply>) -> StepReply {
     let reply = replies.recv().expect("no reply");
-    let sample = reply.result().expect("refused");
+    let sample = match reply.result() {
+        Ok(sample) => sample,
+        Err(e) => panic!(
+            "refused: {}",
+            String::from_utf8_lossy(&e.payload().to_bytes())
+        ),
+    };
     codec::decode(&sample.payload().to_bytes(), Encoding::Bincode).unwrap()
+}
+
+/// Sends one step of `run` and returns its reply.
+fn step(session: &zenoh::Session, run: &str, seq: u64) -> StepReply {
+    reply_of(send_step(session, run, seq))
 }
 
 fn configure(session: &zenoh::Session, run: &str, text: &str) -> Result<(), String> {
@@ -234,4 +254,52 @@ fn publications_start_when_a_subscriber_is_known_and_then_come_every_step_in_ord
         assert_eq!((s.seq, s.run.as_str()), (seq, "pub"));
         seq += 1;
     }
+}
+
+#[test]
+fn a_cheap_runs_steps_are_served_where_they_arrive_and_in_order_when_sent_without_waiting() {
+    // A limit far above any step's cost: whether a step is served on the receive thread depends
+    // only on the queue, which is what keeps the order.
+    let (_svc, session) = start(&["--policy", "fixed", "--inline-below-us", "10000000"]);
+    // Steps sent ahead of their replies, 16 in flight: the first one (which builds the policy)
+    // goes to the worker, the ones behind it queue there, and new ones keep coming while it
+    // drains; none may overtake another (a refusal would say "expected seq").
+    let mut in_flight = std::collections::VecDeque::new();
+    for seq in 0..400u64 {
+        in_flight.push_back((seq, send_step(&session, "burst", seq)));
+        if in_flight.len() == 16 || seq == 399 {
+            while let Some((sent, replies)) = in_flight.pop_front() {
+                assert_eq!(reply_of(replies).seq, sent);
+                if in_flight.len() < 8 && seq < 399 {
+                    break;
+                }
+            }
+        }
+    }
+    let after_burst = status(&session);
+    assert_eq!(
+        (after_burst.served, after_burst.refusals),
+        (400, 0),
+        "{after_burst:?}"
+    );
+    // One at a time, as the orchestrator steps: nothing is queued, so every one is served inline.
+    for seq in 400..450 {
+        assert_eq!(step(&session, "burst", seq).seq, seq);
+    }
+    let after = status(&session);
+    assert_eq!((after.served, after.refusals), (450, 0), "{after:?}");
+    assert!(
+        after.served_inline >= after_burst.served_inline + 50,
+        "{after_burst:?} then {after:?}"
+    );
+}
+
+#[test]
+fn with_the_inline_limit_at_zero_every_step_goes_to_a_worker() {
+    let (_svc, session) = start(&["--policy", "fixed", "--inline-below-us", "0"]);
+    for seq in 0..30 {
+        assert_eq!(step(&session, "queued", seq).seq, seq);
+    }
+    let after = status(&session);
+    assert_eq!((after.served, after.served_inline), (30, 0), "{after:?}");
 }

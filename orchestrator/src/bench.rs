@@ -60,8 +60,13 @@ struct Overhead {
     /// the wire codec on both sides against `controller-svc echo --codec`: encode, get/reply,
     /// decode and validate, without the service
     codec: Stats,
-    /// raw bytes of the same sizes against `controller-svc echo`
+    /// raw bytes of the same sizes against `controller-svc echo --in-callback`: Zenoh's floor
     raw: Stats,
+    /// the same against `controller-svc echo`, which takes each query from Zenoh's FIFO channel
+    /// on its own thread (the baseline of the reports before the service served in the callback)
+    raw_fifo: Stats,
+    /// steps that controller-svc served on Zenoh's receive thread, of those it served
+    served_inline: (u64, u64),
     /// the client's codec alone, in process: encode the request, decode and validate the reply
     client_codec: Stats,
     request_bytes: usize,
@@ -115,6 +120,23 @@ fn get_bytes(querier: &zenoh::query::Querier<'static>, payload: Vec<u8>) -> Resu
         })
 }
 
+/// The status JSON of the controller-svc that `session` reaches (`vsj/@service/status`).
+fn service_status(session: &zenoh::Session) -> Result<serde_json::Value> {
+    let replies = session
+        .get(vsj_protocol::keys::SERVICE_STATUS)
+        .timeout(Duration::from_secs(2))
+        .wait()
+        .map_err(|e| anyhow!("{e}"))?;
+    let reply = replies
+        .recv_timeout(Duration::from_secs(3))
+        .map_err(|e| anyhow!("{e}"))?
+        .ok_or_else(|| anyhow!("controller-svc did not answer its status query"))?;
+    let sample = reply
+        .result()
+        .map_err(|e| anyhow!("the status query was refused: {:?}", e.payload().to_bytes()))?;
+    serde_json::from_slice(&sample.payload().to_bytes()).context("controller-svc's status")
+}
+
 /// Round trips of the real protocol against controller-svc (fixed policy), of the codec against
 /// its codec echo, and of raw bytes of the same sizes against its echo responder, interleaved in
 /// rounds; and the client's codec in process.
@@ -162,14 +184,22 @@ fn lockstep_overhead(scenario: &Scenario, rounds: usize) -> Result<Overhead> {
     let reply_bytes = codec::encode(&first, Encoding::Bincode)
         .map_err(|e| anyhow!("{e}"))?
         .len();
-    let echo = spawn(&["echo", "--reply-bytes", &reply_bytes.to_string()])?;
-    let codec_echo = spawn(&["echo", "--codec"])?;
+    let reply_size = reply_bytes.to_string();
+    let echo = spawn(&["echo", "--in-callback", "--reply-bytes", &reply_size])?;
+    let fifo_echo = spawn(&["echo", "--reply-bytes", &reply_size])?;
+    let codec_echo = spawn(&["echo", "--in-callback", "--codec"])?;
     let (_raw_session, raw) = echo_querier(&echo.endpoint)?;
+    let (_fifo_session, fifo) = echo_querier(&fifo_echo.endpoint)?;
     let (_codec_session, coded) = echo_querier(&codec_echo.endpoint)?;
     let joints = wiring.joints();
     let payload = vec![0u8; request_bytes];
-    let (mut proto, mut bytes, mut codec_trips, mut client) = (vec![], vec![], vec![], vec![]);
+    let (mut proto, mut bytes, mut fifo_bytes, mut codec_trips, mut client) =
+        (vec![], vec![], vec![], vec![], vec![]);
     let mut seq = 1u64;
+    // The four round trips of a step go in an order that turns by one each step, so that none of
+    // them always follows the same one (a responder still finishing its last query shares the 2
+    // cores with the next trip).
+    let mut answer = Vec::new();
     for round in 0..rounds {
         for _ in 0..10 {
             let request = StepRequest {
@@ -177,27 +207,43 @@ fn lockstep_overhead(scenario: &Scenario, rounds: usize) -> Result<Overhead> {
                 t: seq as f64 * e.step,
                 ..echo_probe.clone()
             };
-            let start = Instant::now();
-            controller
-                .step(&request, joints)
-                .map_err(|e| anyhow!("{e}"))?;
-            let proto_us = start.elapsed().as_secs_f64() * 1e6;
-            let start = Instant::now();
-            get_bytes(&raw, payload.clone())?;
-            let raw_us = start.elapsed().as_secs_f64() * 1e6;
-            let start = Instant::now();
-            let encoded = codec::encode(&request, Encoding::Bincode).map_err(|e| anyhow!("{e}"))?;
-            let answer = get_bytes(&coded, encoded)?;
-            let reply =
-                codec::decode_reply(&answer, Encoding::Bincode, joints, &request.state.theta_r)
-                    .map_err(|e| anyhow!("the codec echo's reply: {e}"))?;
-            let codec_us = start.elapsed().as_secs_f64() * 1e6;
-            if reply.seq != seq || answer.len() != reply_bytes {
-                return Err(anyhow!(
-                    "the codec echo answered seq {} in {} B (expected {seq} in {reply_bytes} B)",
-                    reply.seq,
-                    answer.len()
-                ));
+            let mut trip = [0.0f64; 4];
+            for k in 0..4 {
+                let which = (k + seq as usize) % 4;
+                let start = Instant::now();
+                match which {
+                    0 => {
+                        controller
+                            .step(&request, joints)
+                            .map_err(|e| anyhow!("{e}"))?;
+                    }
+                    1 => {
+                        get_bytes(&raw, payload.clone())?;
+                    }
+                    2 => {
+                        get_bytes(&fifo, payload.clone())?;
+                    }
+                    _ => {
+                        let encoded = codec::encode(&request, Encoding::Bincode)
+                            .map_err(|e| anyhow!("{e}"))?;
+                        answer = get_bytes(&coded, encoded)?;
+                        let reply = codec::decode_reply(
+                            &answer,
+                            Encoding::Bincode,
+                            joints,
+                            &request.state.theta_r,
+                        )
+                        .map_err(|e| anyhow!("the codec echo's reply: {e}"))?;
+                        if reply.seq != seq || answer.len() != reply_bytes {
+                            return Err(anyhow!(
+                                "the codec echo answered seq {} in {} B (expected {seq} in {reply_bytes} B)",
+                                reply.seq,
+                                answer.len()
+                            ));
+                        }
+                    }
+                }
+                trip[which] = start.elapsed().as_secs_f64() * 1e6;
             }
             let start = Instant::now();
             let encoded = codec::encode(&request, Encoding::Bincode).map_err(|e| anyhow!("{e}"))?;
@@ -207,18 +253,23 @@ fn lockstep_overhead(scenario: &Scenario, rounds: usize) -> Result<Overhead> {
             let client_us = start.elapsed().as_secs_f64() * 1e6;
             std::hint::black_box((encoded, decoded));
             if round > 0 {
-                proto.push(proto_us);
-                bytes.push(raw_us);
-                codec_trips.push(codec_us);
+                proto.push(trip[0]);
+                bytes.push(trip[1]);
+                fifo_bytes.push(trip[2]);
+                codec_trips.push(trip[3]);
                 client.push(client_us);
             }
             seq += 1;
         }
     }
+    let status = service_status(&session)?;
+    let count = |name: &str| status[name].as_u64().unwrap_or(0);
     Ok(Overhead {
         proto: stats(proto),
         codec: stats(codec_trips),
         raw: stats(bytes),
+        raw_fifo: stats(fifo_bytes),
+        served_inline: (count("served_inline"), count("served")),
         client_codec: stats(client),
         request_bytes,
         reply_bytes,
@@ -315,6 +366,8 @@ pub fn run(scenario_path: &Path, out: &Path, rounds: usize) -> Result<String> {
     let Overhead {
         proto,
         raw,
+        raw_fifo,
+        served_inline: (inline, served),
         codec: coded,
         client_codec,
         request_bytes,
@@ -354,7 +407,7 @@ pub fn run(scenario_path: &Path, out: &Path, rounds: usize) -> Result<String> {
         "| measurement | value | baseline (same run) | ratio | target |\n|---|---|---|---|---|\n",
     );
     md.push_str(&format!(
-        "| lockstep round trip per step (encode, Zenoh get/reply to controller-svc `fixed`, decode), p50 | {:.0} us | raw Zenoh get/reply of the same sizes ({request_bytes} B / {reply_bytes} B) to a separate process: {:.0} us | {:.2}x | <= 1.1x (aim) |\n",
+        "| lockstep round trip per step (encode, Zenoh get/reply to controller-svc `fixed`, decode), p50 | {:.0} us | raw Zenoh get/reply of the same sizes ({request_bytes} B / {reply_bytes} B) to a separate process answering in the queryable's callback (`controller-svc echo --in-callback`): {:.0} us | {:.2}x | <= 1.1x (aim) |\n",
         proto.p50, raw.p50, proto.p50 / raw.p50
     ));
     md.push_str(&format!(
@@ -370,7 +423,11 @@ pub fn run(scenario_path: &Path, out: &Path, rounds: usize) -> Result<String> {
         proto.p99 / raw.p99
     ));
     md.push_str(&format!(
-        "| the codec alone over the same link: encode, Zenoh get/reply to `controller-svc echo --codec` (decodes and validates, encodes a zero command), decode and validate, p50 | {:.0} us | raw: {:.0} us | {:.2}x | |\n",
+        "| same, p50, against raw Zenoh answered from Zenoh's FIFO channel on the responder's own thread (`controller-svc echo`, the baseline of earlier reports) | {:.0} us | {:.0} us | {:.2}x | |\n",
+        proto.p50, raw_fifo.p50, proto.p50 / raw_fifo.p50
+    ));
+    md.push_str(&format!(
+        "| the codec alone over the same link: encode, Zenoh get/reply to `controller-svc echo --codec --in-callback` (decodes and validates, encodes a zero command), decode and validate, p50 | {:.0} us | raw: {:.0} us | {:.2}x | |\n",
         coded.p50, raw.p50, coded.p50 / raw.p50
     ));
     md.push_str(&format!(
@@ -388,12 +445,15 @@ pub fn run(scenario_path: &Path, out: &Path, rounds: usize) -> Result<String> {
     md.push_str(&format!(
         "\nWhere the lockstep round trip's p50 goes beyond raw Zenoh's ({:.0} us): the wire codec on both sides, {:.0} us \
          (the codec echo's p50 less raw's; the client's share in process is {:.1} us), and the service itself, {:.0} us \
-         (the protocol's p50 less the codec echo's: the run registry, the policy, the stiffness publication and the \
-         hand-off to a worker thread). Differences of medians, so they are estimates, not a partition.\n",
+         (the protocol's p50 less the codec echo's: the run registry, the policy and the checks). \
+         Differences of medians, so they are estimates, not a partition. \
+         controller-svc served {inline} of its {served} steps on Zenoh's receive thread; a hand-off to another thread, \
+         as a responder reading Zenoh's FIFO channel makes, costs {:.0} us (raw from the FIFO channel less raw in the callback).\n",
         proto.p50 - raw.p50,
         coded.p50 - raw.p50,
         client_codec.p50,
-        proto.p50 - coded.p50
+        proto.p50 - coded.p50,
+        raw_fifo.p50 - raw.p50
     ));
     md.push_str("\nThe FMU through its C ABI in process is also measured by criterion: `cargo bench -p plant-fmu --bench fmu`.\n");
     md.push_str("The integrator's cost was profiled with callgrind before tuning (`valgrind --tool=callgrind target/release/examples/scenario`): the equations of motion dominate, so the gains came from fewer evaluations (an error scale relative to each state's magnitude) rather than from the integrator's bookkeeping.\n");

@@ -1,6 +1,7 @@
 //! `orchestrator bench` end to end, with few rounds: every row of the report is written with finite
-//! positive figures, and the hop split adds up (protocol - raw = codec part + service part). No
-//! figure is held to a speed: speed is reported, not asserted.
+//! positive figures, the hop split adds up (protocol - raw = codec part + service part), and the
+//! service served steps on Zenoh's receive thread. No figure is held to a speed: speed is reported,
+//! not asserted.
 
 mod common;
 
@@ -37,6 +38,7 @@ fn bench_writes_every_row_and_the_hop_split() {
         "lockstep round trip per step",
         "same, mean",
         "same, p99",
+        "same, p50, against raw Zenoh answered from Zenoh's FIFO channel",
         "the codec alone over the same link",
         "the client's codec in process",
         "FMU alone through the `fmi` crate",
@@ -58,11 +60,25 @@ fn bench_writes_every_row_and_the_hop_split() {
         .split("us")
         .filter_map(|part| part.trim_end().rsplit([' ', '(']).next()?.parse().ok())
         .collect();
-    assert_eq!(us.len(), 4, "{split}");
+    assert_eq!(us.len(), 5, "{split}");
     let (excess, codec, service) = (us[0], us[1], us[3]);
     assert!(
         (excess - (codec + service)).abs() <= 1.5,
         "the parts add up to the whole: {split}"
+    );
+    // "controller-svc served N of its M steps on Zenoh's receive thread": 3 rounds of 10 and the
+    // first step; the fixed policy's steps are far below the inline limit, so some are inline.
+    let served: Vec<u64> = split
+        .split("controller-svc served ")
+        .nth(1)
+        .expect("the inline count")
+        .split_whitespace()
+        .filter_map(|w| w.parse().ok())
+        .take(2)
+        .collect();
+    assert!(
+        served.len() == 2 && served[1] >= 31 && (1..=served[1]).contains(&served[0]),
+        "{split}"
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

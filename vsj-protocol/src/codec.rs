@@ -111,17 +111,23 @@ pub trait Finite {
     fn first_non_finite(&self) -> Option<String>;
 }
 
-fn first_bad(fields: impl IntoIterator<Item = (String, f64)>) -> Option<String> {
+// The checks run on every message both ways, so a field's name is formatted only once it is
+// known to be the bad one (formatting every name cost about as much as the whole bincode codec).
+
+/// The name of the first non-finite value among named scalars.
+fn first_bad<'a>(fields: impl IntoIterator<Item = (&'a str, f64)>) -> Option<String> {
     fields
         .into_iter()
         .find(|(_, v)| !v.is_finite())
-        .map(|(n, _)| n)
+        .map(|(name, _)| name.to_string())
 }
 
-fn indexed<'a>(name: &'a str, v: &'a [f64]) -> impl Iterator<Item = (String, f64)> + 'a {
-    v.iter()
-        .enumerate()
-        .map(move |(i, x)| (format!("{name}[{i}]"), *x))
+/// `name[i]` for the first non-finite entry `i` of `values`.
+fn first_bad_in(name: &str, values: &[f64]) -> Option<String> {
+    values
+        .iter()
+        .position(|v| !v.is_finite())
+        .map(|i| format!("{name}[{i}]"))
 }
 
 impl Finite for PlantState {
@@ -132,44 +138,39 @@ impl Finite for PlantState {
 
 impl Finite for StepRequest {
     fn first_non_finite(&self) -> Option<String> {
-        first_bad([("t".to_string(), self.t), ("dt".to_string(), self.dt)])
-            .or_else(|| self.state.first_non_finite())
+        first_bad([("t", self.t), ("dt", self.dt)]).or_else(|| self.state.first_non_finite())
     }
 }
 
 impl Finite for OptimizerStats {
     fn first_non_finite(&self) -> Option<String> {
-        first_bad([("stats.fitness".to_string(), self.fitness)])
+        first_bad([("stats.fitness", self.fitness)])
     }
 }
 
 impl Finite for StepReply {
     fn first_non_finite(&self) -> Option<String> {
-        first_bad(
-            COMMAND_FIELDS
-                .iter()
-                .flat_map(|field| match (field.values)(self) {
-                    CommandValues::Real(values) => indexed(field.wire, values).collect::<Vec<_>>(),
-                    CommandValues::Boolean(_) => Vec::new(),
-                }),
-        )
-        .or_else(|| self.stats.and_then(|s| s.first_non_finite()))
+        COMMAND_FIELDS
+            .iter()
+            .find_map(|field| match (field.values)(self) {
+                CommandValues::Real(values) => first_bad_in(field.wire, values),
+                CommandValues::Boolean(_) => None,
+            })
+            .or_else(|| self.stats.and_then(|s| s.first_non_finite()))
     }
 }
 
 impl Finite for StiffnessSample {
     fn first_non_finite(&self) -> Option<String> {
-        first_bad(
-            std::iter::once(("t".to_string(), self.t))
-                .chain(indexed("k_actual", &self.k_actual))
-                .chain(indexed("k_desired", &self.k_desired)),
-        )
+        first_bad([("t", self.t)])
+            .or_else(|| first_bad_in("k_actual", &self.k_actual))
+            .or_else(|| first_bad_in("k_desired", &self.k_desired))
     }
 }
 
 impl Finite for Telemetry {
     fn first_non_finite(&self) -> Option<String> {
-        first_bad([("t".to_string(), self.t)])
+        first_bad([("t", self.t)])
             .or_else(|| self.state.first_non_finite())
             .or_else(|| self.command.first_non_finite())
     }
@@ -177,43 +178,49 @@ impl Finite for Telemetry {
 
 impl Finite for OptimizerSample {
     fn first_non_finite(&self) -> Option<String> {
-        first_bad([
-            ("t".to_string(), self.t),
-            ("best_fitness".to_string(), self.best_fitness),
-        ])
+        first_bad([("t", self.t), ("best_fitness", self.best_fitness)])
     }
 }
 
 impl Finite for CaseAnnouncement {
     fn first_non_finite(&self) -> Option<String> {
-        let geometry = self.geometry.iter().flat_map(|g| {
-            std::iter::once(("geometry.base_l0".to_string(), g.base_l0))
-                .chain(indexed("geometry.link_a", &g.link_a))
-                .chain(indexed("geometry.link_b", &g.link_b))
-                .chain(g.k_min.map(|k| ("geometry.k_min".to_string(), k)))
-                .chain(g.k_max.map(|k| ("geometry.k_max".to_string(), k)))
-                .collect::<Vec<_>>()
-        });
-        let impact = self.impact.iter().flat_map(|i| {
+        let grid = first_bad(
             [
-                ("impact.t0".to_string(), i.t0),
-                ("impact.duration".to_string(), i.duration),
-                ("impact.fx".to_string(), i.fx),
-                ("impact.fy".to_string(), i.fy),
-            ]
-        });
-        first_bad(
-            [
-                ("start".to_string(), self.start),
-                ("stop".to_string(), self.stop),
-                ("step".to_string(), self.step),
+                ("start", self.start),
+                ("stop", self.stop),
+                ("step", self.step),
             ]
             .into_iter()
-            .chain(self.final_t.map(|t| ("final_t".to_string(), t)))
-            .chain(geometry)
-            .chain(impact),
-        )
-        .or_else(|| self.final_state.as_ref().and_then(|s| s.first_non_finite()))
+            .chain(self.final_t.map(|t| ("final_t", t))),
+        );
+        let geometry = || {
+            self.geometry.as_ref().and_then(|g| {
+                first_bad([("geometry.base_l0", g.base_l0)])
+                    .or_else(|| first_bad_in("geometry.link_a", &g.link_a))
+                    .or_else(|| first_bad_in("geometry.link_b", &g.link_b))
+                    .or_else(|| {
+                        first_bad(
+                            g.k_min
+                                .map(|k| ("geometry.k_min", k))
+                                .into_iter()
+                                .chain(g.k_max.map(|k| ("geometry.k_max", k))),
+                        )
+                    })
+            })
+        };
+        let impact = || {
+            self.impact.as_ref().and_then(|i| {
+                first_bad([
+                    ("impact.t0", i.t0),
+                    ("impact.duration", i.duration),
+                    ("impact.fx", i.fx),
+                    ("impact.fy", i.fy),
+                ])
+            })
+        };
+        grid.or_else(geometry)
+            .or_else(impact)
+            .or_else(|| self.final_state.as_ref().and_then(|s| s.first_non_finite()))
     }
 }
 

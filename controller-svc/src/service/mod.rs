@@ -17,12 +17,15 @@
 //! - [`settings`]: the `--config` file and the per-run settings waiting for their run;
 //! - [`registry`]: the pure run registry ([`Service::handle_at`] is a state machine, tested without Zenoh);
 //! - [`publish`]: the step's publications, on their own thread;
+//! - `shard`: a worker's part of the registry, and the gate that lets a cheap step be served where it
+//!   arrives without passing the worker's queued events;
 //! - [`serve`]: the queryables, the tokens and the workers.
 
 pub mod publish;
 pub mod registry;
 pub mod serve;
 pub mod settings;
+mod shard;
 
 pub use registry::{Answer, Freed, Limits, Refusal, Served, Service, Status};
 pub use serve::{echo, serve, serve_scope};

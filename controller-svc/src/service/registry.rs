@@ -47,9 +47,13 @@ struct Run {
     last_request: Instant,
     /// when its orchestrator's liveliness token went away, if it did and no request came since
     ended_at: Option<Instant>,
+    /// how long the run's last request took to handle (decode, policy, checks), as the server
+    /// measured it ([`Service::note_cost`]); `Duration::MAX` until one is measured
+    last_cost: Duration,
 }
 
-/// Limits on what the service accepts and keeps (issue 6, input limits).
+/// Limits on what the service accepts and keeps (issue 6, input limits), and on what it serves
+/// on Zenoh's receive thread.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Limits {
     /// largest request payload accepted, bytes; larger ones are refused (`length`) undecoded
@@ -61,6 +65,10 @@ pub struct Limits {
     /// was started again by another session (that run's next request keeps it), and lets a run
     /// survive a link that drops and comes back within it.
     pub end_grace: Duration,
+    /// a run whose last step was handled (decoded, checked, its policy stepped) in less than this
+    /// has its next step served on Zenoh's receive thread, without the hand-off to a worker, when
+    /// nothing of its worker is queued; zero sends every step to a worker (see serve.rs)
+    pub inline_below: Duration,
 }
 
 impl Default for Limits {
@@ -69,6 +77,7 @@ impl Default for Limits {
             max_payload: 64 * 1024,
             idle_timeout: Duration::from_secs(60),
             end_grace: Duration::from_secs(2),
+            inline_below: Duration::from_micros(100),
         }
     }
 }
@@ -103,6 +112,9 @@ pub struct Status {
     pub settings_expired: u64,
     /// worker threads
     pub workers: usize,
+    /// requests served on Zenoh's receive thread itself, without the hand-off to a worker (a run
+    /// whose last step was cheap, with nothing queued before it)
+    pub served_inline: u64,
 }
 
 impl Status {
@@ -297,12 +309,31 @@ impl Service {
             runs_expired: self.runs_expired,
             settings_expired: self.settings_expired,
             workers: 1,
+            // counted where the requests arrive (serve.rs), not in the registry
+            served_inline: 0,
         }
     }
 
     /// The per-run settings store, for the settings queryable.
     pub fn pending(&self) -> PendingSettings {
         self.pending.clone()
+    }
+
+    /// Notes how long the last request of `run` took to handle (see [`Service::is_cheap`]); a run
+    /// not held is ignored.
+    pub fn note_cost(&mut self, run: &str, cost: Duration) {
+        if let Some(run) = self.runs.get_mut(run) {
+            run.last_cost = cost;
+        }
+    }
+
+    /// Whether `run` is held and its last request took less than [`Limits::inline_below`] to
+    /// handle: its next one may be served where it arrives, without a hand-off. A run not started
+    /// yet is not cheap (its first request builds the policy).
+    pub fn is_cheap(&self, run: &str) -> bool {
+        self.runs
+            .get(run)
+            .is_some_and(|r| r.last_cost < self.limits.inline_below)
     }
 
     /// The policy a run gets when no per-run settings came for it.
@@ -428,6 +459,7 @@ impl Service {
                             refusals,
                             last_request: now,
                             ended_at: None,
+                            last_cost: Duration::MAX,
                         },
                     );
                 }

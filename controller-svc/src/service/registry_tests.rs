@@ -409,3 +409,28 @@ fn shards_share_the_settings_store_and_nothing_else() {
     assert_eq!(second.active_runs(), 1);
     assert!(first.pending().is_empty());
 }
+
+#[test]
+fn a_run_is_cheap_only_once_started_and_while_its_last_step_was_below_the_limit() {
+    let mut service = service().with_limits(Limits {
+        inline_below: Duration::from_micros(100),
+        ..Limits::default()
+    });
+    let now = Instant::now();
+    // not started: its first request builds the policy
+    assert!(!service.is_cheap("a"));
+    service.note_cost("a", Duration::from_micros(1));
+    assert!(!service.is_cheap("a"), "a cost noted for a run not held");
+    assert!(outcome(send(&mut service, &request("a", 0, 0.0, 2), now)).is_ok());
+    assert!(!service.is_cheap("a"), "no cost measured yet");
+    service.note_cost("a", Duration::from_micros(99));
+    assert!(service.is_cheap("a"));
+    service.note_cost("a", Duration::from_micros(100));
+    assert!(!service.is_cheap("a"), "the limit itself is not below it");
+    service.note_cost("a", Duration::from_micros(5));
+    assert!(service.is_cheap("a"));
+    assert!(!service.is_cheap("b"));
+    // zero sends every step to a worker
+    service.limits.inline_below = Duration::ZERO;
+    assert!(!service.is_cheap("a"));
+}

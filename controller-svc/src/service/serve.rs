@@ -2,13 +2,26 @@
 //! (`vsj/@service/status`), the liveliness token, and the watch on the orchestrators' tokens. Runs
 //! are spread over worker threads by a hash of the run id; each worker owns a shard of the
 //! [`Service`] registry and handles its runs' requests and end notices in arrival order.
+//!
+//! A step of a cheap run is served where it arrives, on Zenoh's receive thread, when nothing is
+//! queued for its worker and the shard is free: waking the worker cost about 20 us of a 300 us
+//! round trip on 2 cores (measured inside the service, from the callback to the worker's first
+//! instruction). "Cheap" is the run's last step: handled in under [`Limits::inline_below`] (100 us
+//! by default, a third of a loopback round trip; `controller-svc --inline-below-us`); a run's first
+//! step (which builds its policy) and the soft-grasp solves after contact (about 0.5 ms) go to the
+//! worker, so that a slow policy never holds the receive thread of a link shared by several runs.
+//! Order is kept: a request goes to the queue whenever anything of its worker is queued or in
+//! progress, and the events of one link reach the callbacks one at a time.
 
 use super::publish::Publisher;
+#[cfg(doc)]
+use super::registry::Limits;
 use super::registry::{Answer, Freed, Refusal, Service, Status};
 use super::settings::PendingSettings;
+use super::shard::Shard;
 use anyhow::{anyhow, Result};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 use vsj_protocol::codec::{self, Encoding, WireError};
 use vsj_protocol::keys::{self, Scope};
@@ -76,10 +89,6 @@ fn worker_of(run: &str, workers: usize) -> usize {
     (hash % workers.max(1) as u64) as usize
 }
 
-fn lock(shard: &Mutex<Service>) -> std::sync::MutexGuard<'_, Service> {
-    shard.lock().unwrap_or_else(|p| p.into_inner())
-}
-
 /// Serves on one worker until `stop` is set. `run` limits the service to one run id; None serves them all.
 pub fn serve(
     session: &Session,
@@ -121,14 +130,20 @@ pub fn serve_scope(
     let pending = service.pending();
     let default_kind = service.kind();
     let others: Vec<Service> = (1..workers).map(|_| service.shard()).collect();
-    let shards: Arc<Vec<Mutex<Service>>> = Arc::new(
+    let shards: Arc<Vec<Shard<Service>>> = Arc::new(
         std::iter::once(service)
             .chain(others)
-            .map(Mutex::new)
+            .map(Shard::new)
+            .collect(),
+    );
+    let publishers: Arc<Vec<Publisher>> = Arc::new(
+        (0..workers)
+            .map(|_| Publisher::start(session, &chunk))
             .collect(),
     );
     // refused because a worker's queue was full: no shard saw them
     let overloaded = Arc::new(AtomicU64::new(0));
+    let inline = Arc::new(AtomicU64::new(0));
     let (queues, inboxes): (Vec<_>, Vec<_>) = (0..workers)
         .map(|_| std::sync::mpsc::sync_channel::<Event>(QUEUE_DEPTH))
         .unzip();
@@ -158,8 +173,12 @@ pub fn serve_scope(
         })
         .wait()
         .map_err(|e| anyhow!("declaring {settings_key}: {e}"))?;
-    let (status_shards, status_pending, status_overloaded) =
-        (shards.clone(), pending.clone(), overloaded.clone());
+    let (status_shards, status_pending, status_overloaded, status_inline) = (
+        shards.clone(),
+        pending.clone(),
+        overloaded.clone(),
+        inline.clone(),
+    );
     let status_scope = chunk.clone();
     // The status locks every shard, which waits for a step in progress: it is built on a thread of
     // its own, never on Zenoh's receive thread (which would stall every run's requests), and at
@@ -175,10 +194,11 @@ pub fn serve_scope(
                     .wait();
                 return;
             }
-            let (shards, pending, overloaded, scope, in_flight) = (
+            let (shards, pending, overloaded, inline, scope, in_flight) = (
                 status_shards.clone(),
                 status_pending.clone(),
                 status_overloaded.clone(),
+                status_inline.clone(),
                 status_scope.clone(),
                 status_in_flight.clone(),
             );
@@ -186,7 +206,7 @@ pub fn serve_scope(
             let spawned = std::thread::Builder::new()
                 .name("status".into())
                 .spawn(move || {
-                    let status = total_status(&shards, &pending, &overloaded);
+                    let status = total_status(&shards, &pending, &overloaded, &inline);
                     let mut json = serde_json::to_value(&status).unwrap_or_default();
                     json["scope"] = serde_json::Value::String(scope);
                     let sent = query
@@ -212,12 +232,37 @@ pub fn serve_scope(
     // session received them.
     let step_queues = queues.clone();
     let step_overloaded = overloaded.clone();
+    let (step_shards, step_publishers, step_inline, step_stop) = (
+        shards.clone(),
+        publishers.clone(),
+        inline.clone(),
+        stop.clone(),
+    );
     let _queryable = session
         .declare_queryable(&step_key)
         .callback(move |query| {
+            if step_stop.load(Ordering::Relaxed) {
+                // Stopping: dropping the query finalises it without a reply.
+                return;
+            }
             let run = keys::run_of(query.key_expr().as_str()).unwrap_or_default();
-            let queue = &step_queues[worker_of(run, step_queues.len())];
-            match queue.try_send(Event::Request(query)) {
+            let worker = worker_of(run, step_queues.len());
+            let shard = &step_shards[worker];
+            if let Some(mut service) = shard.inline() {
+                if service.is_cheap(run) {
+                    step_inline.fetch_add(1, Ordering::Relaxed);
+                    // The policy's panics are caught by the registry; this guards Zenoh's receive
+                    // thread against any other (the query is then finalised without a reply).
+                    let served = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        serve_query(&mut service, &step_publishers[worker], &query)
+                    }));
+                    if served.is_err() {
+                        eprintln!("controller-svc: serving a step on {} panicked", query.key_expr());
+                    }
+                    return;
+                }
+            }
+            match shard.queue(&step_queues[worker], Event::Request(query)) {
                 Ok(()) => {}
                 Err(std::sync::mpsc::TrySendError::Full(Event::Request(query))) => {
                     step_overloaded.fetch_add(1, Ordering::Relaxed);
@@ -240,7 +285,7 @@ pub fn serve_scope(
         })
         .wait()
         .map_err(|e| anyhow!("declaring {step_key}: {e}"))?;
-    let ended_queues = queues.clone();
+    let (ended_queues, ended_shards) = (queues.clone(), shards.clone());
     let _orchestrators = session
         .liveliness()
         .declare_subscriber(&orchestrators_key)
@@ -253,7 +298,8 @@ pub fn serve_scope(
                     SampleKind::Put => Event::Returned(run.to_string()),
                 };
                 // A full queue loses the notice; the idle timeout still frees the run.
-                let _ = ended_queues[worker_of(run, ended_queues.len())].try_send(event);
+                let worker = worker_of(run, ended_queues.len());
+                let _ = ended_shards[worker].queue(&ended_queues[worker], event);
             }
         })
         .wait()
@@ -265,24 +311,21 @@ pub fn serve_scope(
         .map_err(|e| anyhow!("declaring {alive_key}: {e}"))?;
     eprintln!("controller-svc: serving {step_key} on {workers} worker(s)");
     std::thread::scope(|scope| {
-        for (shard, inbox) in shards.iter().zip(inboxes) {
+        for ((shard, publisher), inbox) in shards.iter().zip(publishers.iter()).zip(inboxes) {
             let stop = &stop;
-            let chunk = &chunk;
-            scope.spawn(move || work(session, chunk, shard, inbox, stop));
+            scope.spawn(move || work(shard, publisher, inbox, stop));
         }
     });
-    Ok(total_status(&shards, &pending, &overloaded))
+    Ok(total_status(&shards, &pending, &overloaded, &inline))
 }
 
 /// One worker: its runs' requests and end notices, in order, and the periodic freeing of its runs.
 fn work(
-    session: &Session,
-    chunk: &str,
-    shard: &Mutex<Service>,
+    shard: &Shard<Service>,
+    publisher: &Publisher,
     inbox: std::sync::mpsc::Receiver<Event>,
     stop: &AtomicBool,
 ) {
-    let publisher = Publisher::start(session, chunk);
     let mut last_sweep = Instant::now();
     while !stop.load(Ordering::Relaxed) {
         let event = match inbox.recv_timeout(SWEEP_PERIOD) {
@@ -293,7 +336,7 @@ fn work(
         // Freeing on every tick, not only when requests come, bounds memory on a quiet bus.
         if last_sweep.elapsed() >= SWEEP_PERIOD {
             last_sweep = Instant::now();
-            let freed = lock(shard).expire(last_sweep);
+            let freed = shard.lock().expire(last_sweep);
             if freed != Freed::default() {
                 eprintln!(
                     "controller-svc: freed {} run(s) whose orchestrator left, {} idle run(s), {} unused per-run settings",
@@ -301,12 +344,16 @@ fn work(
                 );
             }
         }
+        let Some(event) = event else { continue };
         match event {
-            Some(Event::Request(query)) => serve_query(shard, &publisher, &query),
-            Some(Event::Ended(run)) => lock(shard).run_ended(&run, Instant::now()),
-            Some(Event::Returned(run)) => lock(shard).run_returned(&run),
-            None => {}
+            Event::Request(query) => {
+                serve_query(&mut shard.lock(), publisher, &query);
+                // the query is finalised (dropped) after the shard is free again
+            }
+            Event::Ended(run) => shard.lock().run_ended(&run, Instant::now()),
+            Event::Returned(run) => shard.lock().run_returned(&run),
         }
+        shard.done();
     }
 }
 
@@ -327,21 +374,26 @@ fn request_of(query: &Query) -> (Encoding, Vec<u8>) {
     (encoding, payload)
 }
 
-fn serve_query(shard: &Mutex<Service>, publisher: &Publisher, query: &Query) {
-    let key = query.key_expr().as_str().to_string();
+/// Handles `query` on `service`, notes its cost, and answers it (the reply, and the publications
+/// handed to `publisher`, while `service` is still held: a run's publications stay in the order
+/// of its steps, whichever thread serves them).
+fn serve_query(service: &mut Service, publisher: &Publisher, query: &Query) {
+    let started = Instant::now();
+    let key = query.key_expr().as_str();
     let (encoding, payload) = request_of(query);
-    let result = {
-        let mut service = lock(shard);
-        match keys::run_of(&key) {
-            Some(key_run) => service.handle(key_run, &payload, encoding),
-            None => {
-                service.refusals += 1;
-                Answer::Refuse(Refusal {
-                    seq: 0,
-                    error: WireError::new(ErrorCode::Run, format!("key {key} names no run")),
-                    encoding,
-                })
-            }
+    let result = match keys::run_of(key) {
+        Some(key_run) => {
+            let answer = service.handle_at(key_run, &payload, encoding, started);
+            service.note_cost(key_run, started.elapsed());
+            answer
+        }
+        None => {
+            service.refusals += 1;
+            Answer::Refuse(Refusal {
+                seq: 0,
+                error: WireError::new(ErrorCode::Run, format!("key {key} names no run")),
+                encoding,
+            })
         }
     };
     if let Err(e) = answer(Some(publisher), query, result) {
@@ -351,15 +403,17 @@ fn serve_query(shard: &Mutex<Service>, publisher: &Publisher, query: &Query) {
 
 /// The counts of every shard, the shared settings store, and the overload refusals.
 fn total_status(
-    shards: &[Mutex<Service>],
+    shards: &[Shard<Service>],
     pending: &PendingSettings,
     overloaded: &AtomicU64,
+    inline: &AtomicU64,
 ) -> Status {
     let mut total = Status::default();
     for shard in shards {
-        total.add(&lock(shard).status());
+        total.add(&shard.lock().status());
     }
     total.pending_settings = pending.len();
+    total.served_inline = inline.load(Ordering::Relaxed);
     total.refusals += overloaded.load(Ordering::Relaxed);
     total.workers = shards.len();
     total
@@ -370,42 +424,63 @@ fn total_status(
 /// measured against. With `codec`, it decodes and validates each request as the service does and
 /// answers a zero command of the request's seq and joint count, encoded in the request's encoding:
 /// the wire codec on both sides without the service's registry, policy or publication, so that
-/// the bench can split the overhead into those two parts.
+/// the bench can split the overhead into those two parts. With `in_callback`, it answers on
+/// Zenoh's receive thread, as the service serves a cheap run's steps; without, it takes each
+/// query from Zenoh's default FIFO channel on its own thread (one hand-off per query).
 pub fn echo(
     session: &Session,
     reply_bytes: usize,
     codec: bool,
+    in_callback: bool,
     stop: Arc<AtomicBool>,
 ) -> Result<()> {
-    let queryable = session
-        .declare_queryable(keys::STEP_ALL_RUNS)
-        .wait()
-        .map_err(|e| anyhow!("declaring the echo queryable: {e}"))?;
+    let reply = vec![0u8; reply_bytes];
     let _token = session
         .liveliness()
         .declare_token(keys::alive("*"))
         .wait()
         .map_err(|e| anyhow!("declaring the token: {e}"))?;
-    let reply = vec![0u8; reply_bytes];
+    if in_callback {
+        let _queryable = session
+            .declare_queryable(keys::STEP_ALL_RUNS)
+            .callback(move |query| echo_answer(&query, &reply, codec))
+            .wait()
+            .map_err(|e| anyhow!("declaring the echo queryable: {e}"))?;
+        while !stop.load(Ordering::Relaxed) {
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        return Ok(());
+    }
+    let queryable = session
+        .declare_queryable(keys::STEP_ALL_RUNS)
+        .wait()
+        .map_err(|e| anyhow!("declaring the echo queryable: {e}"))?;
     while !stop.load(Ordering::Relaxed) {
         if let Ok(Some(query)) = queryable.recv_timeout(Duration::from_millis(100)) {
-            let _ = if codec {
-                match codec_echo(&query) {
-                    Ok((bytes, encoding)) => query
-                        .reply(query.key_expr().clone(), bytes)
-                        .encoding(encoding.mime())
-                        .wait(),
-                    Err(e) => query.reply_err(e).wait(),
-                }
-            } else {
-                query
-                    .reply(query.key_expr().clone(), reply.clone())
-                    .encoding(Encoding::Bincode.mime())
-                    .wait()
-            };
+            echo_answer(&query, &reply, codec);
         }
     }
     Ok(())
+}
+
+/// The echo's answer to `query`: `reply`, or with `codec` the codec echo's command (or its
+/// decoding error, as `reply_err`). A reply that cannot be sent is dropped: the bench's client
+/// times out and says so.
+fn echo_answer(query: &Query, reply: &[u8], codec: bool) {
+    let _ = if codec {
+        match codec_echo(query) {
+            Ok((bytes, encoding)) => query
+                .reply(query.key_expr().clone(), bytes)
+                .encoding(encoding.mime())
+                .wait(),
+            Err(e) => query.reply_err(e).wait(),
+        }
+    } else {
+        query
+            .reply(query.key_expr().clone(), reply.to_vec())
+            .encoding(Encoding::Bincode.mime())
+            .wait()
+    };
 }
 
 /// The codec echo's answer to `query`: its request decoded and validated, and a zero command of
