@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use vsj_protocol::codec::{self, Encoding};
-use vsj_protocol::{StepRequest, VERSION};
+use vsj_protocol::{StepReply, StepRequest, VERSION};
 use zenoh::Wait;
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -57,6 +57,9 @@ fn spawn(args: &[&str]) -> Result<ChildGuard> {
 struct Overhead {
     /// the real protocol against controller-svc `fixed` (`Controller::step`)
     proto: Stats,
+    /// the same against a second controller-svc `fixed --inline-below-us 0`, which hands every
+    /// step to its worker thread (the serving path before steps were served in the callback)
+    proto_queued: Stats,
     /// the wire codec on both sides against `controller-svc echo --codec`: encode, get/reply,
     /// decode and validate, without the service
     codec: Stats,
@@ -137,9 +140,36 @@ fn service_status(session: &zenoh::Session) -> Result<serde_json::Value> {
     serde_json::from_slice(&sample.payload().to_bytes()).context("controller-svc's status")
 }
 
-/// Round trips of the real protocol against controller-svc (fixed policy), of the codec against
-/// its codec echo, and of raw bytes of the same sizes against its echo responder, interleaved in
-/// rounds; and the client's codec in process.
+/// A lockstep client of a controller-svc `fixed` in a session of its own: the session, the
+/// client, and the run's first request (seq 0, already answered).
+fn protocol_client(
+    endpoint: &str,
+    run: &str,
+    probe: &StepRequest,
+    joints: usize,
+) -> Result<(zenoh::Session, Controller, StepReply)> {
+    let session = vsj_zenoh::open(vsj_zenoh::config(&[], &[endpoint.to_string()], None)?)?;
+    let controller = Controller::connect(
+        &session,
+        run,
+        Encoding::Bincode,
+        Duration::from_secs(2),
+        Duration::from_secs(10),
+    )?;
+    let request = StepRequest {
+        run: run.into(),
+        ..probe.clone()
+    };
+    let first = controller
+        .step(&request, joints)
+        .map_err(|e| anyhow!("{e}"))?;
+    Ok((session, controller, first))
+}
+
+/// Round trips of the real protocol against controller-svc (fixed policy; and against one that
+/// hands every step to its worker), of the codec against its codec echo, and of raw bytes of the
+/// same sizes against its echo responders (answering in the callback, and from Zenoh's FIFO
+/// channel), interleaved; and the client's codec in process.
 fn lockstep_overhead(scenario: &Scenario, rounds: usize) -> Result<Overhead> {
     let e = &scenario.experiment;
     let mut slave = Slave::open(
@@ -152,35 +182,24 @@ fn lockstep_overhead(scenario: &Scenario, rounds: usize) -> Result<Overhead> {
     let wiring = Wiring::resolve(&slave, &scenario.connections)?;
     let mut values = vec![0.0; slave.outputs().len()];
     slave.read_outputs(&mut values)?;
-    let state = wiring.state(&values);
-    let fixed = spawn(&["--policy", "fixed"])?;
-    let echo_probe = StepRequest {
+    let joints = wiring.joints();
+    let probe = StepRequest {
         version: VERSION,
         run: "bench".into(),
         seq: 0,
         t: 0.0,
         dt: e.step,
         contact: false,
-        state: state.clone(),
+        state: wiring.state(&values),
     };
-    let request_bytes = codec::encode(&echo_probe, Encoding::Bincode)
+    let request_bytes = codec::encode(&probe, Encoding::Bincode)
         .map_err(|e| anyhow!("{e}"))?
         .len();
-    let session = vsj_zenoh::open(vsj_zenoh::config(
-        &[],
-        std::slice::from_ref(&fixed.endpoint),
-        None,
-    )?)?;
-    let controller = Controller::connect(
-        &session,
-        "bench",
-        Encoding::Bincode,
-        Duration::from_secs(2),
-        Duration::from_secs(10),
-    )?;
-    let first = controller
-        .step(&echo_probe, wiring.joints())
-        .map_err(|e| anyhow!("{e}"))?;
+    let fixed = spawn(&["--policy", "fixed"])?;
+    let queued = spawn(&["--policy", "fixed", "--inline-below-us", "0"])?;
+    let (session, controller, first) = protocol_client(&fixed.endpoint, "bench", &probe, joints)?;
+    let (queued_session, queued_controller, _) =
+        protocol_client(&queued.endpoint, "bench-queued", &probe, joints)?;
     let reply_bytes = codec::encode(&first, Encoding::Bincode)
         .map_err(|e| anyhow!("{e}"))?
         .len();
@@ -191,25 +210,29 @@ fn lockstep_overhead(scenario: &Scenario, rounds: usize) -> Result<Overhead> {
     let (_raw_session, raw) = echo_querier(&echo.endpoint)?;
     let (_fifo_session, fifo) = echo_querier(&fifo_echo.endpoint)?;
     let (_codec_session, coded) = echo_querier(&codec_echo.endpoint)?;
-    let joints = wiring.joints();
     let payload = vec![0u8; request_bytes];
-    let (mut proto, mut bytes, mut fifo_bytes, mut codec_trips, mut client) =
-        (vec![], vec![], vec![], vec![], vec![]);
-    let mut seq = 1u64;
-    // The four round trips of a step go in an order that turns by one each step, so that none of
-    // them always follows the same one (a responder still finishing its last query shares the 2
-    // cores with the next trip).
+    const TRIPS: usize = 5;
+    let mut trips: [Vec<f64>; TRIPS] = Default::default();
+    let mut client = vec![];
     let mut answer = Vec::new();
+    // The round trips of a step go in an order that turns by one each step, so that none of them
+    // always follows the same one (a responder still finishing its last query shares the 2 cores
+    // with the next trip).
+    let mut seq = 1u64;
     for round in 0..rounds {
         for _ in 0..10 {
             let request = StepRequest {
                 seq,
                 t: seq as f64 * e.step,
-                ..echo_probe.clone()
+                ..probe.clone()
             };
-            let mut trip = [0.0f64; 4];
-            for k in 0..4 {
-                let which = (k + seq as usize) % 4;
+            let queued_request = StepRequest {
+                run: "bench-queued".into(),
+                ..request.clone()
+            };
+            let mut trip = [0.0f64; TRIPS];
+            for k in 0..TRIPS {
+                let which = (k + seq as usize) % TRIPS;
                 let start = Instant::now();
                 match which {
                     0 => {
@@ -218,9 +241,14 @@ fn lockstep_overhead(scenario: &Scenario, rounds: usize) -> Result<Overhead> {
                             .map_err(|e| anyhow!("{e}"))?;
                     }
                     1 => {
-                        get_bytes(&raw, payload.clone())?;
+                        queued_controller
+                            .step(&queued_request, joints)
+                            .map_err(|e| anyhow!("{e}"))?;
                     }
                     2 => {
+                        get_bytes(&raw, payload.clone())?;
+                    }
+                    3 => {
                         get_bytes(&fifo, payload.clone())?;
                     }
                     _ => {
@@ -253,10 +281,9 @@ fn lockstep_overhead(scenario: &Scenario, rounds: usize) -> Result<Overhead> {
             let client_us = start.elapsed().as_secs_f64() * 1e6;
             std::hint::black_box((encoded, decoded));
             if round > 0 {
-                proto.push(trip[0]);
-                bytes.push(trip[1]);
-                fifo_bytes.push(trip[2]);
-                codec_trips.push(trip[3]);
+                for (samples, us) in trips.iter_mut().zip(trip) {
+                    samples.push(us);
+                }
                 client.push(client_us);
             }
             seq += 1;
@@ -264,8 +291,18 @@ fn lockstep_overhead(scenario: &Scenario, rounds: usize) -> Result<Overhead> {
     }
     let status = service_status(&session)?;
     let count = |name: &str| status[name].as_u64().unwrap_or(0);
+    let queued_inline = service_status(&queued_session)?["served_inline"]
+        .as_u64()
+        .unwrap_or(0);
+    if queued_inline != 0 {
+        return Err(anyhow!(
+            "controller-svc --inline-below-us 0 served {queued_inline} steps inline"
+        ));
+    }
+    let [proto, proto_queued, bytes, fifo_bytes, codec_trips] = trips;
     Ok(Overhead {
         proto: stats(proto),
+        proto_queued: stats(proto_queued),
         codec: stats(codec_trips),
         raw: stats(bytes),
         raw_fifo: stats(fifo_bytes),
@@ -365,6 +402,7 @@ pub fn run(scenario_path: &Path, out: &Path, rounds: usize) -> Result<String> {
     let overhead = lockstep_overhead(&scenario, rounds)?;
     let Overhead {
         proto,
+        proto_queued,
         raw,
         raw_fifo,
         served_inline: (inline, served),
@@ -425,6 +463,10 @@ pub fn run(scenario_path: &Path, out: &Path, rounds: usize) -> Result<String> {
     md.push_str(&format!(
         "| same, p50, against raw Zenoh answered from Zenoh's FIFO channel on the responder's own thread (`controller-svc echo`, the baseline of earlier reports) | {:.0} us | {:.0} us | {:.2}x | |\n",
         proto.p50, raw_fifo.p50, proto.p50 / raw_fifo.p50
+    ));
+    md.push_str(&format!(
+        "| same, p50, to a controller-svc `fixed --inline-below-us 0`, which hands every step to its worker thread (the serving path before this report's) | {:.0} us | raw in the callback: {:.0} us | {:.2}x | |\n",
+        proto_queued.p50, raw.p50, proto_queued.p50 / raw.p50
     ));
     md.push_str(&format!(
         "| the codec alone over the same link: encode, Zenoh get/reply to `controller-svc echo --codec --in-callback` (decodes and validates, encodes a zero command), decode and validate, p50 | {:.0} us | raw: {:.0} us | {:.2}x | |\n",

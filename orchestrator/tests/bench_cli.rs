@@ -39,6 +39,7 @@ fn bench_writes_every_row_and_the_hop_split() {
         "same, mean",
         "same, p99",
         "same, p50, against raw Zenoh answered from Zenoh's FIFO channel",
+        "same, p50, to a controller-svc `fixed --inline-below-us 0`",
         "the codec alone over the same link",
         "the client's codec in process",
         "FMU alone through the `fmi` crate",

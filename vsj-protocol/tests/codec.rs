@@ -183,3 +183,120 @@ proptest! {
         let _ = decode_reply(&bytes, Encoding::Bincode, 2, &[0.0, 0.0]);
     }
 }
+
+#[test]
+fn the_finiteness_check_names_the_first_bad_field_of_every_message() {
+    use vsj_protocol::codec::Finite;
+    let reply = || StepReply {
+        version: VERSION,
+        seq: 1,
+        tau_d: vec![0.0; 2],
+        brake: vec![false; 2],
+        tau_r: vec![0.0; 2],
+        k_cmd: vec![3000.0; 2],
+        k_desired: vec![3000.0; 2],
+        theta_r_desired: vec![0.0; 2],
+        stats: Some(OptimizerStats {
+            fitness: 1.0,
+            generations: 1,
+            evaluations: 1,
+            solve_us: 1,
+        }),
+    };
+    assert_eq!(reply().first_non_finite(), None);
+    let mut bad = reply();
+    bad.k_cmd[1] = f64::INFINITY;
+    bad.theta_r_desired[0] = f64::NAN;
+    assert_eq!(bad.first_non_finite().as_deref(), Some("k_cmd[1]"));
+    let mut bad = reply();
+    bad.stats.as_mut().unwrap().fitness = f64::NAN;
+    assert_eq!(bad.first_non_finite().as_deref(), Some("stats.fitness"));
+
+    let mut req = request(2);
+    assert_eq!(req.first_non_finite(), None);
+    req.state.theta_r[1] = f64::NAN;
+    assert_eq!(req.first_non_finite().as_deref(), Some("theta_r[1]"));
+    req.dt = f64::NEG_INFINITY;
+    assert_eq!(req.first_non_finite().as_deref(), Some("dt"));
+
+    let sample = StiffnessSample {
+        version: VERSION,
+        run: "r".into(),
+        seq: 0,
+        t: 0.0,
+        k_actual: vec![1.0, 2.0],
+        k_desired: vec![1.0, f64::NAN],
+    };
+    assert_eq!(sample.first_non_finite().as_deref(), Some("k_desired[1]"));
+
+    let optimizer = OptimizerSample {
+        t: 0.0,
+        best_fitness: f64::INFINITY,
+        generations: 0,
+        evaluations: 0,
+        solve_us: 0,
+    };
+    assert_eq!(
+        optimizer.first_non_finite().as_deref(),
+        Some("best_fitness")
+    );
+
+    let telemetry = Telemetry {
+        version: VERSION,
+        run: "r".into(),
+        seq: 0,
+        t: 0.0,
+        state: request(2).state,
+        command: bad,
+        refusals: 0,
+    };
+    assert_eq!(
+        telemetry.first_non_finite().as_deref(),
+        Some("stats.fitness")
+    );
+
+    let case = || CaseAnnouncement {
+        version: VERSION,
+        run: "r".into(),
+        case: "fixed".into(),
+        phase: CasePhase::Start,
+        joints: 2,
+        start: 0.0,
+        stop: 5.0,
+        step: 0.01,
+        steps: 500,
+        geometry: Some(Geometry {
+            base_l0: 0.5,
+            link_a: vec![0.5; 2],
+            link_b: vec![0.5; 2],
+            k_min: Some(1000.0),
+            k_max: Some(5000.0),
+        }),
+        impact: Some(Impact {
+            t0: 1.0,
+            duration: 0.1,
+            fx: 30.0,
+            fy: 40.0,
+        }),
+        final_state: Some(request(2).state),
+        final_t: Some(5.0),
+        error: None,
+    };
+    assert_eq!(case().first_non_finite(), None);
+    let mut bad = case();
+    bad.geometry.as_mut().unwrap().k_max = Some(f64::NAN);
+    bad.impact.as_mut().unwrap().fy = f64::NAN;
+    assert_eq!(bad.first_non_finite().as_deref(), Some("geometry.k_max"));
+    bad.geometry.as_mut().unwrap().link_b[1] = f64::NAN;
+    assert_eq!(
+        bad.first_non_finite().as_deref(),
+        Some("geometry.link_b[1]")
+    );
+    bad.geometry = None;
+    assert_eq!(bad.first_non_finite().as_deref(), Some("impact.fy"));
+    bad.impact = None;
+    bad.final_state.as_mut().unwrap().q[0] = f64::NAN;
+    assert_eq!(bad.first_non_finite().as_deref(), Some("q[0]"));
+    bad.final_t = Some(f64::INFINITY);
+    assert_eq!(bad.first_non_finite().as_deref(), Some("final_t"));
+}
