@@ -44,7 +44,27 @@ fn start(args: &[&str]) -> (Proc, zenoh::Session) {
         std::thread::sleep(Duration::from_millis(5));
     }
     let config = vsj_zenoh::config(&[], &[endpoint], None).unwrap();
-    (proc, zenoh::open(config).wait().unwrap())
+    let session = zenoh::open(config).wait().unwrap();
+    // Listening comes before the queryables: wait for the liveliness token, which the service
+    // declares after them (and Zenoh delivers one link's declarations in order).
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        let tokens = session
+            .liveliness()
+            .get(keys::alive("*"))
+            .timeout(Duration::from_secs(1))
+            .wait()
+            .unwrap();
+        if tokens.recv().is_ok() {
+            break;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "controller-svc declared no token"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    (proc, session)
 }
 
 /// The status, once the queryable is up (bounded wait).

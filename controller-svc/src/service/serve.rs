@@ -250,14 +250,20 @@ pub fn serve_scope(
             let shard = &step_shards[worker];
             if let Some(mut service) = shard.inline() {
                 if service.is_cheap(run) {
-                    step_inline.fetch_add(1, Ordering::Relaxed);
                     // The policy's panics are caught by the registry; this guards Zenoh's receive
                     // thread against any other (the query is then finalised without a reply).
                     let served = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                         serve_query(&mut service, &step_publishers[worker], &query)
                     }));
-                    if served.is_err() {
-                        eprintln!("controller-svc: serving a step on {} panicked", query.key_expr());
+                    match served {
+                        Ok(true) => {
+                            step_inline.fetch_add(1, Ordering::Relaxed);
+                        }
+                        Ok(false) => {}
+                        Err(_) => eprintln!(
+                            "controller-svc: serving a step on {} panicked",
+                            query.key_expr()
+                        ),
                     }
                     return;
                 }
@@ -376,8 +382,8 @@ fn request_of(query: &Query) -> (Encoding, Vec<u8>) {
 
 /// Handles `query` on `service`, notes its cost, and answers it (the reply, and the publications
 /// handed to `publisher`, while `service` is still held: a run's publications stay in the order
-/// of its steps, whichever thread serves them).
-fn serve_query(service: &mut Service, publisher: &Publisher, query: &Query) {
+/// of its steps, whichever thread serves them). Whether it was answered with a command.
+fn serve_query(service: &mut Service, publisher: &Publisher, query: &Query) -> bool {
     let started = Instant::now();
     let key = query.key_expr().as_str();
     let (encoding, payload) = request_of(query);
@@ -396,9 +402,11 @@ fn serve_query(service: &mut Service, publisher: &Publisher, query: &Query) {
             })
         }
     };
+    let command = matches!(result, Answer::Reply(_));
     if let Err(e) = answer(Some(publisher), query, result) {
         eprintln!("controller-svc: could not answer on {key}: {e:#}");
     }
+    command
 }
 
 /// The counts of every shard, the shared settings store, and the overload refusals.
