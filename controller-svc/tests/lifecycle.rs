@@ -281,20 +281,19 @@ fn a_cheap_runs_steps_are_served_where_they_arrive_and_in_order_when_sent_withou
     // A limit far above any step's cost: whether a step is served on the receive thread depends
     // only on the queue, which is what keeps the order.
     let (_svc, session) = start(&["--policy", "fixed", "--inline-below-us", "10000000"]);
-    // Steps sent ahead of their replies, 16 in flight: the first one (which builds the policy)
+    // Steps sent ahead of their replies, up to 16 in flight: the first one (which builds the policy)
     // goes to the worker, the ones behind it queue there, and new ones keep coming while it
     // drains; none may overtake another (a refusal would say "expected seq").
     let mut in_flight = std::collections::VecDeque::new();
     for seq in 0..400u64 {
         in_flight.push_back((seq, send_step(&session, "burst", seq)));
-        if in_flight.len() == 16 || seq == 399 {
-            while let Some((sent, replies)) = in_flight.pop_front() {
-                assert_eq!(reply_of(replies).seq, sent);
-                if in_flight.len() < 8 && seq < 399 {
-                    break;
-                }
-            }
+        if in_flight.len() == 16 {
+            let (sent, replies) = in_flight.pop_front().unwrap();
+            assert_eq!(reply_of(replies).seq, sent);
         }
+    }
+    for (sent, replies) in in_flight {
+        assert_eq!(reply_of(replies).seq, sent);
     }
     let after_burst = status(&session);
     assert_eq!(

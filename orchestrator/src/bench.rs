@@ -68,8 +68,10 @@ struct Overhead {
     /// the same against `controller-svc echo`, which takes each query from Zenoh's FIFO channel
     /// on its own thread (the baseline of the reports before the service served in the callback)
     raw_fifo: Stats,
-    /// steps that controller-svc served on Zenoh's receive thread, of those it served
-    served_inline: (u64, u64),
+    /// steps that controller-svc served on Zenoh's receive thread, of `served`
+    served_inline: u64,
+    /// steps that controller-svc answered with a command
+    served: u64,
     /// the client's codec alone, in process: encode the request, decode and validate the reply
     client_codec: Stats,
     request_bytes: usize,
@@ -140,14 +142,21 @@ fn service_status(session: &zenoh::Session) -> Result<serde_json::Value> {
     serde_json::from_slice(&sample.payload().to_bytes()).context("controller-svc's status")
 }
 
-/// A lockstep client of a controller-svc `fixed` in a session of its own: the session, the
-/// client, and the run's first request (seq 0, already answered).
+/// A lockstep client of a controller-svc `fixed`, in a session of its own.
+struct ProtocolClient {
+    session: zenoh::Session,
+    controller: Controller,
+    /// the reply to the run's first request (seq 0)
+    first: StepReply,
+}
+
+/// Connects a [`ProtocolClient`] to the controller at `endpoint` and sends `run`'s first step.
 fn protocol_client(
     endpoint: &str,
     run: &str,
     probe: &StepRequest,
     joints: usize,
-) -> Result<(zenoh::Session, Controller, StepReply)> {
+) -> Result<ProtocolClient> {
     let session = vsj_zenoh::open(vsj_zenoh::config(&[], &[endpoint.to_string()], None)?)?;
     let controller = Controller::connect(
         &session,
@@ -163,7 +172,11 @@ fn protocol_client(
     let first = controller
         .step(&request, joints)
         .map_err(|e| anyhow!("{e}"))?;
-    Ok((session, controller, first))
+    Ok(ProtocolClient {
+        session,
+        controller,
+        first,
+    })
 }
 
 /// Round trips of the real protocol against controller-svc (fixed policy; and against one that
@@ -197,10 +210,9 @@ fn lockstep_overhead(scenario: &Scenario, rounds: usize) -> Result<Overhead> {
         .len();
     let fixed = spawn(&["--policy", "fixed"])?;
     let queued = spawn(&["--policy", "fixed", "--inline-below-us", "0"])?;
-    let (session, controller, first) = protocol_client(&fixed.endpoint, "bench", &probe, joints)?;
-    let (queued_session, queued_controller, _) =
-        protocol_client(&queued.endpoint, "bench-queued", &probe, joints)?;
-    let reply_bytes = codec::encode(&first, Encoding::Bincode)
+    let inline = protocol_client(&fixed.endpoint, "bench", &probe, joints)?;
+    let queued = protocol_client(&queued.endpoint, "bench-queued", &probe, joints)?;
+    let reply_bytes = codec::encode(&inline.first, Encoding::Bincode)
         .map_err(|e| anyhow!("{e}"))?
         .len();
     let reply_size = reply_bytes.to_string();
@@ -236,12 +248,14 @@ fn lockstep_overhead(scenario: &Scenario, rounds: usize) -> Result<Overhead> {
                 let start = Instant::now();
                 match which {
                     0 => {
-                        controller
+                        inline
+                            .controller
                             .step(&request, joints)
                             .map_err(|e| anyhow!("{e}"))?;
                     }
                     1 => {
-                        queued_controller
+                        queued
+                            .controller
                             .step(&queued_request, joints)
                             .map_err(|e| anyhow!("{e}"))?;
                     }
@@ -289,9 +303,9 @@ fn lockstep_overhead(scenario: &Scenario, rounds: usize) -> Result<Overhead> {
             seq += 1;
         }
     }
-    let status = service_status(&session)?;
+    let status = service_status(&inline.session)?;
     let count = |name: &str| status[name].as_u64().unwrap_or(0);
-    let queued_inline = service_status(&queued_session)?["served_inline"]
+    let queued_inline = service_status(&queued.session)?["served_inline"]
         .as_u64()
         .unwrap_or(0);
     if queued_inline != 0 {
@@ -306,7 +320,8 @@ fn lockstep_overhead(scenario: &Scenario, rounds: usize) -> Result<Overhead> {
         codec: stats(codec_trips),
         raw: stats(bytes),
         raw_fifo: stats(fifo_bytes),
-        served_inline: (count("served_inline"), count("served")),
+        served_inline: count("served_inline"),
+        served: count("served"),
         client_codec: stats(client),
         request_bytes,
         reply_bytes,
@@ -405,7 +420,8 @@ pub fn run(scenario_path: &Path, out: &Path, rounds: usize) -> Result<String> {
         proto_queued,
         raw,
         raw_fifo,
-        served_inline: (inline, served),
+        served_inline: inline,
+        served,
         codec: coded,
         client_codec,
         request_bytes,

@@ -112,7 +112,8 @@ pub trait Finite {
 }
 
 // The checks run on every message both ways, so a field's name is formatted only once it is
-// known to be the bad one (formatting every name cost about as much as the whole bincode codec).
+// known to be the bad one (formatting every name made the client's codec 4.1-5.0 us in
+// `orchestrator bench`, against 3.0-4.5 us without).
 
 /// The name of the first non-finite value among named scalars.
 fn first_bad<'a>(fields: impl IntoIterator<Item = (&'a str, f64)>) -> Option<String> {

@@ -4,21 +4,8 @@ use proptest::prelude::*;
 use vsj_protocol::codec::{decode, encode, Encoding};
 use vsj_protocol::*;
 
-fn request(n: usize) -> StepRequest {
-    let mut state = PlantState::zeros(n);
-    state.k = vec![3000.0; n];
-    state.tau_R = vec![0.25; n];
-    state.base_omega = -0.125;
-    StepRequest {
-        version: VERSION,
-        run: "default".into(),
-        seq: 3,
-        t: 0.03,
-        dt: 0.01,
-        contact: false,
-        state,
-    }
-}
+mod common;
+use common::request;
 
 #[test]
 fn requests_round_trip_in_both_encodings() {
@@ -186,22 +173,16 @@ proptest! {
 
 #[test]
 fn the_finiteness_check_names_the_first_bad_field_of_every_message() {
+    use common::{announcement, telemetry};
     use vsj_protocol::codec::Finite;
     let reply = || StepReply {
-        version: VERSION,
-        seq: 1,
-        tau_d: vec![0.0; 2],
-        brake: vec![false; 2],
-        tau_r: vec![0.0; 2],
-        k_cmd: vec![3000.0; 2],
-        k_desired: vec![3000.0; 2],
-        theta_r_desired: vec![0.0; 2],
         stats: Some(OptimizerStats {
             fitness: 1.0,
             generations: 1,
             evaluations: 1,
             solve_us: 1,
         }),
+        ..telemetry(2).command
     };
     assert_eq!(reply().first_non_finite(), None);
     let mut bad = reply();
@@ -242,46 +223,15 @@ fn the_finiteness_check_names_the_first_bad_field_of_every_message() {
     );
 
     let telemetry = Telemetry {
-        version: VERSION,
-        run: "r".into(),
-        seq: 0,
-        t: 0.0,
-        state: request(2).state,
         command: bad,
-        refusals: 0,
+        ..telemetry(2)
     };
     assert_eq!(
         telemetry.first_non_finite().as_deref(),
         Some("stats.fitness")
     );
 
-    let case = || CaseAnnouncement {
-        version: VERSION,
-        run: "r".into(),
-        case: "fixed".into(),
-        phase: CasePhase::Start,
-        joints: 2,
-        start: 0.0,
-        stop: 5.0,
-        step: 0.01,
-        steps: 500,
-        geometry: Some(Geometry {
-            base_l0: 0.5,
-            link_a: vec![0.5; 2],
-            link_b: vec![0.5; 2],
-            k_min: Some(1000.0),
-            k_max: Some(5000.0),
-        }),
-        impact: Some(Impact {
-            t0: 1.0,
-            duration: 0.1,
-            fx: 30.0,
-            fy: 40.0,
-        }),
-        final_state: Some(request(2).state),
-        final_t: Some(5.0),
-        error: None,
-    };
+    let case = || announcement(CasePhase::Finished);
     assert_eq!(case().first_non_finite(), None);
     let mut bad = case();
     bad.geometry.as_mut().unwrap().k_max = Some(f64::NAN);

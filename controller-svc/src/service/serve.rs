@@ -4,9 +4,9 @@
 //! [`Service`] registry and handles its runs' requests and end notices in arrival order.
 //!
 //! A step of a cheap run is served where it arrives, on Zenoh's receive thread, when nothing is
-//! queued for its worker and the shard is free: waking the worker cost about 20 us of a 300 us
-//! round trip on 2 cores (measured inside the service, from the callback to the worker's first
-//! instruction). "Cheap" is the run's last step: handled in under [`Limits::inline_below`] (100 us
+//! queued for its worker and the shard is free: a hand-off to another thread costs 13-27 us of a
+//! 230-350 us loopback round trip on 2 cores (`orchestrator bench`: raw Zenoh answered from the
+//! FIFO channel less raw answered in the callback, same run). "Cheap" is the run's last step: handled in under [`Limits::inline_below`] (100 us
 //! by default, a third of a loopback round trip; `controller-svc --inline-below-us`); a run's first
 //! step (which builds its policy) and the soft-grasp solves after contact (about 0.5 ms) go to the
 //! worker, so that a slow policy never holds the receive thread of a link shared by several runs.
