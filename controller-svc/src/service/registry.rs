@@ -112,8 +112,8 @@ pub struct Status {
     pub settings_expired: u64,
     /// worker threads
     pub workers: usize,
-    /// requests served on Zenoh's receive thread itself, without the hand-off to a worker (a run
-    /// whose last step was cheap, with nothing queued before it)
+    /// of `served`, the requests answered on Zenoh's receive thread itself, without the hand-off
+    /// to a worker (a run whose last step was cheap, with nothing queued before it)
     pub served_inline: u64,
 }
 
