@@ -281,8 +281,16 @@ impl<M: Model> Instance<M> {
             .map_err(|e| Refusal::error(format!("{} = {value:?} is refused: {e}", var.name)))
     }
 
-    /// Advances from `t` by `h` ([`Model::do_step`]).
-    pub fn do_step(&mut self, t: f64, h: f64) -> Outcome {
+    /// Advances from `t` by `h` ([`Model::do_step`]). `Some(time)` when the model asked to end the
+    /// simulation ([`Model::end_requested`]): the instance then stays at that time, and a further
+    /// step is refused.
+    pub fn do_step(&mut self, t: f64, h: f64) -> Outcome<Option<f64>> {
+        if let Some(at) = self.model.end_requested() {
+            return Err(Refusal::error(format!(
+                "the model asked to end the simulation at t = {at}: no step follows it (call \
+                 Terminate)"
+            )));
+        }
         if !(h.is_finite() && h > 0.0) {
             return Err(Refusal::error(format!(
                 "the communication step must be finite and > 0, got {h}"
@@ -295,8 +303,27 @@ impl<M: Model> Instance<M> {
             )));
         }
         self.model.do_step(t, h).map_err(Refusal::error)?;
-        self.time = t + h;
-        Ok(())
+        match self.model.end_requested() {
+            None => {
+                self.time = t + h;
+                Ok(None)
+            }
+            Some(at) => {
+                // within the step; the end of a step is its end even a few ulps off t + h
+                self.time = if is_close(at, t + h) {
+                    at
+                } else {
+                    at.clamp(t, t + h)
+                };
+                Ok(Some(self.time))
+            }
+        }
+    }
+
+    /// The time (s) at which the model asked to end the simulation, if it has
+    /// ([`Model::end_requested`]).
+    pub fn end_requested(&self) -> Option<f64> {
+        self.model.end_requested()
     }
 
     /// s: the current communication point.

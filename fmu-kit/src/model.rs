@@ -236,11 +236,23 @@ pub trait Model: Clone + Send + 'static {
         };
         for _ in 0..full {
             self.advance(dt);
+            if self.end_requested().is_some() {
+                return Ok(());
+            }
         }
         if rest > 0.0 {
             self.advance(rest);
         }
         Ok(())
+    }
+
+    /// The time (s) at which the model asks to end the simulation, once its state has reached it
+    /// (the Reference FMUs' `terminateSimulation`); `None` while it runs on. [`Model::do_step`]'s
+    /// default stops its internal steps there. The FMI layer ends the communication step at this
+    /// time: FMI 2.0's fmi2DoStep returns Discard with `fmi2Terminated` true, FMI 3.0's fmi3DoStep
+    /// sets `terminateSimulation`, `lastSuccessfulTime` is this time, and no step follows.
+    fn end_requested(&self) -> Option<f64> {
+        None
     }
 
     /// Advances the model by `dt` (0 < dt <= [`Info::internal_step`]), with the inputs held: the

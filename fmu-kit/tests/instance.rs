@@ -4,7 +4,7 @@
 use fmu_kit::instance::Instance;
 use fmu_kit::logger::Logger;
 use fmu_kit::model::{Model, Type, Value};
-use test_fmu_models::{dahlquist, oscillator, Dahlquist, Oscillator};
+use test_fmu_models::{dahlquist, oscillator, stair, Dahlquist, Oscillator, Stair2};
 
 fn silent() -> Logger {
     Logger::Fmi3 {
@@ -110,4 +110,34 @@ fn a_restored_snapshot_repeats_the_steps_exactly() {
     assert_eq!(inst.get(dahlquist::X, Type::Float64), first);
     assert!(stepping::<Oscillator>().check_state_capability().is_err());
     assert!(inst.check_state_capability().is_ok());
+}
+
+#[test]
+fn a_model_that_asks_to_end_stops_the_step_there_and_refuses_the_next() {
+    let mut inst = Instance::<Stair2>::new(silent(), false);
+    inst.set(stair::END_TIME, Value::Float64(0.3)).unwrap();
+    inst.setup_experiment(0.0, Some(10.0)).unwrap();
+    inst.enter_initialization_mode().unwrap();
+    inst.exit_initialization_mode().unwrap();
+    assert_eq!(inst.do_step(0.0, 0.2), Ok(None));
+    let saved = inst.snapshot();
+    // the end lies inside this step: the instance stops there
+    assert_eq!(inst.do_step(0.2, 0.2), Ok(Some(0.3)));
+    assert_eq!(inst.time(), 0.3);
+    assert_eq!(inst.end_requested(), Some(0.3));
+    assert_eq!(
+        inst.get(stair::ELAPSED, Type::Float64),
+        Ok(Value::Float64(300.0 * 1e-3))
+    );
+    let refused = inst.do_step(0.3, 0.2).unwrap_err();
+    assert!(
+        refused
+            .message
+            .contains("asked to end the simulation at t = 0.3"),
+        "{refused:?}"
+    );
+    // a state saved before the end steps on
+    inst.restore(&saved);
+    assert_eq!(inst.end_requested(), None);
+    assert_eq!(inst.do_step(0.2, 0.05), Ok(None));
 }

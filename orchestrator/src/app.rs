@@ -86,6 +86,33 @@ pub struct Case {
     pub metrics: CaseMetrics,
     /// the controller failures the run resumed from
     pub resumes: Vec<Resume>,
+    /// when the FMU ended the simulation itself
+    pub ended_by_fmu: Option<FmuEnd>,
+}
+
+/// An FMU's request to end the simulation (FMI 2.0's Discard with `fmi2Terminated`, FMI 3.0's
+/// `terminateSimulation`): a normal end of the run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FmuEnd {
+    /// s: the time the FMU reached, which is the last row's
+    pub t: f64,
+    /// s: the scenario's stop time
+    pub stop: f64,
+}
+
+impl Case {
+    /// The note on an FMU that ended the run itself, for stderr and summary.json.
+    pub fn end_note(&self) -> Option<String> {
+        self.ended_by_fmu.map(|end| {
+            format!(
+                "the FMU asked to end the simulation at t = {} (the stop time is {}): the run \
+                 ends there as a success, with {} rows, and its metrics are computed on them",
+                end.t,
+                end.stop,
+                self.trajectory.rows.len()
+            )
+        })
+    }
 }
 
 /// The spawned controller's `--config` file: [`crate::controller_settings::for_run`].
@@ -217,12 +244,20 @@ pub fn run_case(
                     finished.resumes.len()
                 );
             }
-            Ok(Case {
+            let case = Case {
                 name: policy.to_string(),
                 trajectory: finished.trajectory,
                 metrics,
                 resumes: finished.resumes,
-            })
+                ended_by_fmu: finished.ended_by_fmu.map(|t| FmuEnd {
+                    t,
+                    stop: scenario.experiment.stop,
+                }),
+            };
+            if let Some(note) = case.end_note() {
+                eprintln!("{policy}: {note}");
+            }
+            Ok(case)
         }
         Err(aborted) => {
             if let (Some(a), Some((wiring, _))) = (&announcer, &case.controller) {
@@ -249,6 +284,8 @@ pub fn run_case(
 ///   [`metrics::of_trajectory`]).
 /// - Each case's `resumes` counts the controller failures it resumed from, and `resume_log` lists
 ///   them.
+/// - A case whose FMU ended the simulation itself has `ended_by_fmu`: `{"t", "stop", "rows",
+///   "note"}`, the time it ended, the scenario's stop time, the rows kept and a sentence.
 /// - `relative` is SPEC §5's soft-grasp/fixed, present when both cases ran; `relative_to_fixed`
 ///   gives every other case against fixed. A ratio with a zero denominator is `null`.
 pub fn write_summary(path: &Path, cases: &[&Case]) -> Result<serde_json::Value> {
@@ -266,6 +303,14 @@ pub fn write_summary(path: &Path, cases: &[&Case]) -> Result<serde_json::Value> 
         }
         entry["resumes"] = json!(c.resumes.len());
         entry["resume_log"] = serde_json::to_value(&c.resumes)?;
+        if let (Some(end), Some(note)) = (c.ended_by_fmu, c.end_note()) {
+            entry["ended_by_fmu"] = json!({
+                "t": end.t,
+                "stop": end.stop,
+                "rows": c.trajectory.rows.len(),
+                "note": note,
+            });
+        }
         by_name.insert(c.name.clone(), entry);
     }
     let total: usize = cases.iter().map(|c| c.resumes.len()).sum();

@@ -13,7 +13,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use test_fmu_models::{
-    dahlquist, oscillator, BouncingBall, Causality, Dahlquist, Model, Oscillator, Type, Variable,
+    dahlquist, oscillator, BouncingBall, Causality, Dahlquist, Model, Oscillator, Stair2, Stair3,
+    Type, Variable,
 };
 
 fn test_fmu(identifier: &str) -> PathBuf {
@@ -439,4 +440,109 @@ fn bad_overrides_are_refused_with_the_variable_named() {
     // and a valid one takes effect
     let mut slave = open::<Dahlquist>(&[("x0", ParameterValue::Integer(2))]).unwrap();
     assert_eq!(read(&mut slave)[0], 2.0);
+}
+
+/// `orchestrator run --controller none` on `scenario` with `end_time` set: its exit status, its
+/// stderr, summary.json and the trajectory's header and rows.
+fn run_until_the_fmu_ends(
+    identifier: &str,
+    end_time: f64,
+) -> (String, serde_json::Value, Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(scenario(identifier))
+        .unwrap()
+        .replace(
+            "\"end_time\" = 9.0",
+            &format!("\"end_time\" = {end_time:?}"),
+        );
+    let dir = std::env::temp_dir().join(format!(
+        "vsj-fmu-ends-{identifier}-{end_time}-{}",
+        std::process::id()
+    ));
+    std::fs::create_dir_all(&dir).unwrap();
+    // the scenario's FMU path is relative to tests/fmus/scenarios
+    let path = root().join("tests/fmus/scenarios").join(format!(
+        "ends-{identifier}-{end_time}-{}.toml",
+        std::process::id()
+    ));
+    std::fs::write(&path, text).unwrap();
+    let out = dir.join("out");
+    let o = orchestrator()
+        .arg("run")
+        .arg(&path)
+        .args(["--controller", "none", "--no-plots", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    std::fs::remove_file(&path).unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success(), "an FMU's end is a success: {stderr}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let (header, rows) =
+        orchestrator::record::Trajectory::read_csv_columns(&out.join("trajectory.csv")).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    (stderr, summary, header, rows)
+}
+
+#[test]
+fn an_fmu_that_ends_its_simulation_ends_the_run_as_a_success_in_fmi2_and_fmi3() {
+    for identifier in [Stair2::INFO.identifier, Stair3::INFO.identifier] {
+        // at a communication point, as the Reference FMU Stair does: rows 0, 0.2, ..., 9.0
+        let (stderr, summary, header, rows) = run_until_the_fmu_ends(identifier, 9.0);
+        assert_eq!(
+            rows.len(),
+            46,
+            "{identifier}: the rows up to t = 9, as fmpy gives"
+        );
+        let t = column(&header, &rows, "time");
+        assert_eq!(t.last(), Some(&9.0), "{identifier}");
+        let counter = column(&header, &rows, "counter");
+        for (t, n) in t.iter().zip(&counter) {
+            assert_eq!(*n, 1.0 + (t + 1e-9).floor(), "{identifier} at t = {t}");
+        }
+        assert!(
+            stderr.contains("the FMU asked to end the simulation at t = 9 (the stop time is 10)"),
+            "{identifier}: {stderr}"
+        );
+        let end = &summary["cases"]["none"]["ended_by_fmu"];
+        assert_eq!(end["t"], 9.0, "{identifier}: {summary}");
+        assert_eq!(end["stop"], 10.0);
+        assert_eq!(end["rows"], 46);
+        assert!(end["note"].as_str().unwrap().contains("success"));
+
+        // inside a communication step: the last row is at the FMU's own end, 9.1
+        let (_, summary, header, rows) = run_until_the_fmu_ends(identifier, 9.1);
+        assert_eq!(rows.len(), 47, "{identifier}");
+        let t = column(&header, &rows, "time");
+        assert_eq!(&t[45..], &[9.0, 9.1], "{identifier}");
+        let elapsed = column(&header, &rows, "elapsed");
+        assert!(
+            (elapsed[46] - 9.1).abs() < 1e-12,
+            "{identifier}: {elapsed:?}"
+        );
+        assert_eq!(summary["cases"]["none"]["ended_by_fmu"]["t"], 9.1);
+    }
+}
+
+#[test]
+fn a_run_that_reaches_its_stop_time_has_no_end_note() {
+    let (stderr, summary, _, rows) = run_until_the_fmu_ends(Stair3::INFO.identifier, 20.0);
+    assert_eq!(rows.len(), 51);
+    assert!(!stderr.contains("asked to end"), "{stderr}");
+    assert!(
+        summary["cases"]["none"].get("ended_by_fmu").is_none(),
+        "{summary}"
+    );
+}
+
+#[test]
+fn the_slave_reports_the_fmus_end_and_the_fmu_refuses_a_step_after_it() {
+    for open_stair in [open::<Stair2>, open::<Stair3>] {
+        let mut slave = open_stair(&[("end_time", ParameterValue::Real(0.3))]).unwrap();
+        assert_eq!(slave.do_step(0.0, 0.2).unwrap(), None);
+        assert_eq!(slave.do_step(0.2, 0.2).unwrap(), Some(0.3));
+        let e = slave.do_step(0.3, 0.2).unwrap_err().to_string();
+        assert!(e.contains("failed"), "{e}");
+        slave.terminate();
+    }
 }

@@ -9,6 +9,8 @@ under fmpy, and the orchestrator against fmpy on them.
   fixed internal steps;
 - an independent computation agrees with both: scipy's solve_ivp for the oscillator, the closed-form bounce times
   and flight parabolas for the ball, exp(lambda t) for Dahlquist's equation;
+- the Stair FMUs (2.0 and 3.0) ask to end the simulation at t = 9, before the stop time: fmpy and the orchestrator
+  both stop there with the same 46 rows, and the orchestrator calls it a success;
 - through fmpy's low-level API, illegal calls, NaN, bad parameters, mistyped reads and foreign or freed FMU states are
   refused, and the instance recovers after a reset.
 
@@ -34,7 +36,10 @@ from scipy.integrate import solve_ivp
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "tests" / "fmus" / "scenarios"
-MODELS = ["damped_oscillator", "bouncing_ball", "dahlquist"]
+MODELS = ["damped_oscillator", "bouncing_ball", "dahlquist", "stair", "stair3"]
+# the FMUs that ask to end the simulation at their end_time, before the stop time (FMI 2.0's Discard with
+# fmi2Terminated, FMI 3.0's terminateSimulation): fmpy stops there, and so must the orchestrator
+ENDS_ITSELF = {"stair", "stair3"}
 
 
 def fmu_path(name):
@@ -105,8 +110,14 @@ def test_the_orchestrator_and_fmpy_give_the_same_trajectory_bit_for_bit(name, tm
     header, rows = run_alone(name, tmp_path)
     fmpy_header, fmpy_rows = simulate(name)
     assert header == fmpy_header, "time and every output, in model order"
-    s = scenario(name)["experiment"]
-    assert len(rows) == round((s["stop"] - s["start"]) / s["step"]) + 1
+    s = scenario(name)
+    e = s["experiment"]
+    if name in ENDS_ITSELF:
+        end = s["parameters"]["end_time"]
+        assert end < e["stop"] and rows[-1, 0] == end
+        assert len(rows) == round((end - e["start"]) / e["step"]) + 1
+    else:
+        assert len(rows) == round((e["stop"] - e["start"]) / e["step"]) + 1
     assert rows.shape == fmpy_rows.shape
     differ = np.argwhere(rows != fmpy_rows)
     assert len(differ) == 0, [(header[j], rows[i, 0], rows[i, j], fmpy_rows[i, j]) for i, j in differ[:5]]

@@ -139,9 +139,18 @@ pub unsafe fn unsupported<M: Model>(c: fmi2Component, name: &str, why: &str) -> 
     })
 }
 
-/// fmi2DoStep: advances from the communication point `t` by `h` (s).
+/// fmi2DoStep: advances from the communication point `t` by `h` (s). When the model asks to end
+/// the simulation ([`Model::end_requested`]) the step returns Discard: `fmi2Terminated` is then
+/// true and `fmi2LastSuccessfulTime` the time the model reached (FMI 2.0 §4.2.3).
 pub unsafe fn do_step<M: Model>(c: fmi2Component, t: fmi2Real, h: fmi2Real) -> Status {
-    run::<M>(c, Call::DoStep, "fmi2DoStep", |inst| inst.do_step(t, h))
+    run::<M>(c, Call::DoStep, "fmi2DoStep", |inst| {
+        match inst.do_step(t, h)? {
+            None => Ok(()),
+            Some(at) => Err(Refusal::discard(format!(
+                "the model asks to end the simulation at t = {at} (fmi2Terminated is true)"
+            ))),
+        }
+    })
 }
 
 fn not_available(kind: fmi2StatusKind) -> Refusal {
@@ -165,19 +174,20 @@ pub unsafe fn get_real_status<M: Model>(
     })
 }
 
-/// fmi2GetBooleanStatus: whether the model asks to terminate (never); every other kind is
-/// discarded.
+/// fmi2GetBooleanStatus: whether the model asks to terminate ([`Model::end_requested`]); every
+/// other kind is discarded.
 pub unsafe fn get_boolean_status<M: Model>(
     c: fmi2Component,
     kind: fmi2StatusKind,
     value: *mut fmi2Boolean,
 ) -> Status {
-    run::<M>(c, Call::Status, "fmi2GetBooleanStatus", |_| {
+    run::<M>(c, Call::Status, "fmi2GetBooleanStatus", |inst| {
         if kind != fmi2StatusKind_fmi2Terminated {
             return Err(not_available(kind));
         }
-        // these models never ask to end the simulation
-        *unsafe { abi::out(value, "value") }? = fmi2False as fmi2Boolean;
+        let ended = inst.end_requested().is_some();
+        *unsafe { abi::out(value, "value") }? =
+            (if ended { fmi2True } else { fmi2False }) as fmi2Boolean;
         Ok(())
     })
 }

@@ -152,8 +152,9 @@ pub unsafe fn free_fmu_state<M: Model>(c: fmi3Instance, state: *mut fmi3FMUState
 }
 
 /// fmi3DoStep: advances from the communication point `t` by `h` (s). It never asks for event
-/// handling, never returns early and never asks to terminate; `lastSuccessfulTime` is the
-/// instance's time after the step (s).
+/// handling and never returns early; it sets `terminateSimulation` when the model asks to end the
+/// simulation ([`Model::end_requested`]). `lastSuccessfulTime` is the instance's time after the
+/// step (s): the time the model reached when it asked to end.
 pub unsafe fn do_step<M: Model>(
     c: fmi3Instance,
     t: fmi3Float64,
@@ -170,10 +171,10 @@ pub unsafe fn do_step<M: Model>(
         let last = unsafe { abi::out(lastSuccessfulTime, "lastSuccessfulTime") }?;
         let stepped = inst.do_step(t, h);
         *event = false;
-        *terminate = false;
+        *terminate = matches!(stepped, Ok(Some(_)));
         *early = false;
         *last = inst.time();
-        stepped
+        stepped.map(|_| ())
     })
 }
 

@@ -282,9 +282,12 @@ impl Slave {
             .context("the FMU refused the command")
     }
 
-    /// Advances the FMU over one communication step from `t` by `h`, both s. An FMU that asks to
-    /// end the simulation, or (FMI 3.0) returns early, is an error.
-    pub fn do_step(&mut self, t: f64, h: f64) -> Result<()> {
+    /// Advances the FMU over one communication step from `t` by `h`, both s. `Some(time)` when the
+    /// FMU asked to end the simulation (FMI 2.0: Discard with `fmi2Terminated`; FMI 3.0:
+    /// `terminateSimulation`), at the time it reached (`lastSuccessfulTime`): a normal end, after
+    /// which only its outputs may be read. Returning early (FMI 3.0) is an error, since the
+    /// orchestrator does not allow it.
+    pub fn do_step(&mut self, t: f64, h: f64) -> Result<Option<f64>> {
         match &mut self.instance {
             Instance::V2(i) => i.do_step(t, h),
             Instance::V3(i) => i.do_step(t, h),

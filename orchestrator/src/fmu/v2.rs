@@ -218,17 +218,20 @@ impl Instance {
             .map_err(|e| anyhow!("fmi2SetBoolean failed: {e}"))
     }
 
-    pub fn do_step(&mut self, t: f64, h: f64) -> Result<()> {
+    /// fmi2DoStep; `Some(time)` when the FMU asked to end the simulation at that time.
+    pub fn do_step(&mut self, t: f64, h: f64) -> Result<Option<f64>> {
         // noSetFMUStatePriorToCurrentPoint is false: a resumed run rolls back to a checkpoint.
         match self.instance.do_step(t, h, false) {
-            Ok(_) => Ok(()),
+            Ok(_) => Ok(None),
             // FMI 2.0 §4.2.3: Discard with fmi2Terminated true is the FMU asking to end the run
             Err(Fmi2Error::Discard) if self.instance.terminated().unwrap_or(false) => {
-                let last = self.instance.last_successful_time().unwrap_or(t);
-                Err(anyhow!(
-                    "the FMU asked to end the simulation at t = {last} (fmi2DoStep({t}, {h}) \
-                     returned Discard with fmi2Terminated true)"
-                ))
+                let last = self.instance.last_successful_time().map_err(|e| {
+                    anyhow!(
+                        "the FMU asked to end the simulation in fmi2DoStep({t}, {h}), but \
+                             fmi2GetRealStatus(fmi2LastSuccessfulTime) failed: {e}"
+                    )
+                })?;
+                Ok(Some(last))
             }
             Err(e) => Err(anyhow!("fmi2DoStep({t}, {h}) failed: {e}")),
         }

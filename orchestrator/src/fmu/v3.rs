@@ -298,7 +298,9 @@ impl Instance {
         }
     }
 
-    pub fn do_step(&mut self, t: f64, h: f64) -> Result<()> {
+    /// fmi3DoStep; `Some(time)` when the FMU set `terminateSimulation`, the time being its
+    /// `lastSuccessfulTime`.
+    pub fn do_step(&mut self, t: f64, h: f64) -> Result<Option<f64>> {
         let f = function(&self.binding.fmi3DoStep, "fmi3DoStep")?;
         let (mut event, mut terminate, mut early, mut last) = (false, false, false, t);
         // noSetFMUStatePriorToCurrentPoint is false: a resumed run rolls back to a checkpoint.
@@ -317,12 +319,12 @@ impl Instance {
         };
         check(status, "fmi3DoStep").map_err(|e| anyhow!("fmi3DoStep({t}, {h}) failed: {e}"))?;
         if terminate {
-            bail!("the FMU asked to end the simulation at t = {last} (fmi3DoStep({t}, {h}) set terminateSimulation)");
+            return Ok(Some(last));
         }
         if early {
             bail!("fmi3DoStep({t}, {h}) returned early at t = {last}, which was not allowed");
         }
-        Ok(())
+        Ok(None)
     }
 
     fn get_state_into(&mut self, state: &mut fmi3FMUState) -> Result<()> {

@@ -125,12 +125,15 @@ pub struct Lockstep<'a> {
     pub recovery: Recovery,
 }
 
-/// A run that reached its stop time.
+/// A run that reached its stop time, or the time at which the FMU asked to end it.
 pub struct Finished {
-    /// every communication point
+    /// every communication point, and the FMU's end if it asked to end early
     pub trajectory: Trajectory,
     /// the controller failures the run resumed from
     pub resumes: Vec<Resume>,
+    /// s: when the FMU asked to end the simulation (FMI 2.0's Discard with `fmi2Terminated`, FMI
+    /// 3.0's `terminateSimulation`): the time it reached, which is the last row's. A normal end.
+    pub ended_by_fmu: Option<f64>,
 }
 
 /// How a run ended when it did not finish.
@@ -267,8 +270,29 @@ impl Lockstep<'_> {
                 _ => Ok(()),
             }
             .and_then(|_| slave.do_step(t, e.step));
-            if let Err(error) = stepped {
-                abort!(error);
+            match stepped {
+                Err(error) => abort!(error),
+                Ok(None) => {}
+                Ok(Some(end)) => {
+                    // The FMU ended its own simulation at `end`: its outputs there are the last
+                    // row (none is added when it made no progress), and the run ends as a success.
+                    if let Err(error) = slave.read_outputs(&mut values) {
+                        abort!(error.context(format!(
+                            "reading the outputs at t = {end}, where the FMU asked to end the \
+                             simulation"
+                        )));
+                    }
+                    if end > t {
+                        trajectory.push(end, &values, None);
+                    }
+                    slave.terminate();
+                    progress(steps);
+                    return Ok(Finished {
+                        trajectory,
+                        resumes: resumer.map(|r| r.resumes).unwrap_or_default(),
+                        ended_by_fmu: Some(end),
+                    });
+                }
             }
             k += 1;
             progress(k);
@@ -277,6 +301,7 @@ impl Lockstep<'_> {
         Ok(Finished {
             trajectory,
             resumes: resumer.map(|r| r.resumes).unwrap_or_default(),
+            ended_by_fmu: None,
         })
     }
 }

@@ -1,6 +1,6 @@
 //! The models of the test FMUs under `tests/fmus`: small systems with known behaviour that differ
 //! from our plant in every way the orchestrator must handle (other names, Integer and Boolean
-//! outputs, no FMU state, FMI 3.0).
+//! outputs, no FMU state, FMI 3.0, an FMU that ends its own simulation).
 //!
 //! Each model is plain Rust, as a Reference-FMUs `model.c` is: a struct with its start values, a
 //! getter and a setter by value reference, `initialize` and one fixed internal step `advance`. Its
@@ -13,10 +13,12 @@
 pub mod bouncing_ball;
 pub mod dahlquist;
 pub mod oscillator;
+pub mod stair;
 
 pub use bouncing_ball::BouncingBall;
 pub use dahlquist::Dahlquist;
 pub use oscillator::Oscillator;
+pub use stair::{Stair2, Stair3};
 
 pub use fmu_kit::description;
 pub use fmu_kit::model::*;
@@ -33,7 +35,7 @@ pub struct Packaged {
 }
 
 /// Every test FMU.
-pub const CATALOG: [Packaged; 3] = [
+pub const CATALOG: [Packaged; 5] = [
     Packaged {
         info: Oscillator::INFO,
         variables: Oscillator::variables,
@@ -48,6 +50,16 @@ pub const CATALOG: [Packaged; 3] = [
         info: Dahlquist::INFO,
         variables: Dahlquist::variables,
         model_description: description::model_description::<Dahlquist>,
+    },
+    Packaged {
+        info: Stair2::INFO,
+        variables: Stair2::variables,
+        model_description: description::model_description::<Stair2>,
+    },
+    Packaged {
+        info: Stair3::INFO,
+        variables: Stair3::variables,
+        model_description: description::model_description::<Stair3>,
     },
 ];
 
