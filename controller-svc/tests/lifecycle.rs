@@ -1,8 +1,9 @@
 //! A run's state over its life, through the built binary and real Zenoh on loopback: freed when its
 //! orchestrator's token goes away, or after the idle timeout without one; unused per-run settings
-//! expire; `vsj/@service/status` tells; its publications start once a subscriber is known and then
-//! come every step; a cheap run's steps are served on Zenoh's receive thread, in order. Every
-//! process started here is stopped by its PID.
+//! expire; `vsj/@service/status` tells; its publications start with the first step after a
+//! subscriber's declaration and then come every step, even when the machine is loaded; a cheap
+//! run's steps are served on Zenoh's receive thread, in order. Every process started here is
+//! stopped by its PID.
 
 use controller::service::Status;
 use std::process::{Child, Command, Stdio};
@@ -22,6 +23,12 @@ impl Drop for Proc {
 
 /// controller-svc on a free loopback port with `args`, and a client session connected to it.
 fn start(args: &[&str]) -> (Proc, zenoh::Session) {
+    let (proc, session, _) = start_at(args);
+    (proc, session)
+}
+
+/// [`start`], and the endpoint the service listens on.
+fn start_at(args: &[&str]) -> (Proc, zenoh::Session, String) {
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
         .local_addr()
@@ -43,7 +50,13 @@ fn start(args: &[&str]) -> (Proc, zenoh::Session) {
         assert!(Instant::now() < deadline, "controller-svc did not listen");
         std::thread::sleep(Duration::from_millis(5));
     }
-    let config = vsj_zenoh::config(&[], &[endpoint], None).unwrap();
+    let session = connect(&endpoint);
+    (proc, session, endpoint)
+}
+
+/// A client session connected to `endpoint`, once the service's liveliness token is there.
+fn connect(endpoint: &str) -> zenoh::Session {
+    let config = vsj_zenoh::config(&[], &[endpoint.to_string()], None).unwrap();
     let session = zenoh::open(config).wait().unwrap();
     // Listening comes before the queryables: wait for the liveliness token, which the service
     // declares after them (and Zenoh delivers one link's declarations in order).
@@ -64,7 +77,7 @@ fn start(args: &[&str]) -> (Proc, zenoh::Session) {
         );
         std::thread::sleep(Duration::from_millis(10));
     }
-    (proc, session)
+    session
 }
 
 /// The status, once the queryable is up (bounded wait).
@@ -222,10 +235,28 @@ fn the_run_namespace_does_not_reach_the_status_key() {
     assert_eq!(status(&session).served, 0);
 }
 
+/// The `seq` of the stiffness samples `samples` gets within `limit` each, up to `n` of them.
+fn stiffness_seqs(
+    samples: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    n: usize,
+    limit: Duration,
+) -> Vec<u64> {
+    let mut seqs = vec![];
+    while seqs.len() < n {
+        let Ok(Some(sample)) = samples.recv_timeout(limit) else {
+            break;
+        };
+        let s: StiffnessSample =
+            codec::decode(&sample.payload().to_bytes(), Encoding::Bincode).unwrap();
+        seqs.push(s.seq);
+    }
+    seqs
+}
+
 #[test]
-fn publications_start_when_a_subscriber_is_known_and_then_come_every_step_in_order() {
+fn publications_start_with_the_first_step_after_a_subscriber_and_then_come_every_step_in_order() {
     // Without a subscriber the service skips building its publications (nobody would get them);
-    // once Zenoh has told it of one, every step publishes again, in order.
+    // from the first step after a subscriber's declaration, every step publishes, in order.
     let (_svc, session) = start(&["--policy", "fixed"]);
     for seq in 0..5 {
         assert_eq!(step(&session, "pub", seq).seq, seq);
@@ -234,36 +265,7 @@ fn publications_start_when_a_subscriber_is_known_and_then_come_every_step_in_ord
         .declare_subscriber(keys::stiffness("pub"))
         .wait()
         .unwrap();
-    let deadline = Instant::now() + Duration::from_secs(10);
-    let mut seq = 5;
-    let first = loop {
-        step(&session, "pub", seq);
-        seq += 1;
-        if let Ok(Some(sample)) = samples.recv_timeout(Duration::from_millis(20)) {
-            let s: StiffnessSample =
-                codec::decode(&sample.payload().to_bytes(), Encoding::Bincode).unwrap();
-            break s.seq;
-        }
-        assert!(
-            Instant::now() < deadline,
-            "no stiffness sample after {seq} steps"
-        );
-    };
-    assert!((5..seq).contains(&first), "sample of step {first}");
-    // Every later step's sample, exactly once and in order (the ones before `seq` may be in
-    // flight: drain them first).
-    let mut expected = first + 1;
-    while expected < seq {
-        let sample = samples
-            .recv_timeout(Duration::from_secs(2))
-            .unwrap()
-            .unwrap();
-        let s: StiffnessSample =
-            codec::decode(&sample.payload().to_bytes(), Encoding::Bincode).unwrap();
-        assert_eq!(s.seq, expected);
-        expected += 1;
-    }
-    for _ in 0..20 {
+    for seq in 5..25 {
         step(&session, "pub", seq);
         let sample = samples.recv_timeout(Duration::from_secs(2)).unwrap();
         let s: StiffnessSample = codec::decode(
@@ -272,7 +274,6 @@ fn publications_start_when_a_subscriber_is_known_and_then_come_every_step_in_ord
         )
         .unwrap();
         assert_eq!((s.seq, s.run.as_str()), (seq, "pub"));
-        seq += 1;
     }
 }
 
@@ -321,4 +322,65 @@ fn with_the_inline_limit_at_zero_every_step_goes_to_a_worker() {
     }
     let after = status(&session);
     assert_eq!((after.served, after.served_inline), (30, 0), "{after:?}");
+}
+
+#[test]
+fn a_subscriber_declared_before_step_0_gets_every_sample_from_it_200_times_under_cpu_load() {
+    // The race of a new client: it subscribes, waits for the service's token, then sends step 0.
+    // The service must publish step 0's sample, although Zenoh calls its matching listener from a
+    // task of its own, which a loaded machine delays (service/publish.rs). 200 clients, 10 at a
+    // time, each on its own session, while three threads spin.
+    let (_svc, _session, endpoint) = start_at(&["--policy", "fixed"]);
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    // the spinners also stop by themselves, so that a failing client cannot leave them running
+    let spin_until = Instant::now() + Duration::from_secs(240);
+    let (clients, at_once, steps) = (200, 10, 3u64);
+    let lost: Vec<(String, Vec<u64>)> = std::thread::scope(|s| {
+        for _ in 0..3 {
+            s.spawn(|| {
+                let mut x = 0u64;
+                while !stop.load(std::sync::atomic::Ordering::Relaxed)
+                    && Instant::now() < spin_until
+                {
+                    x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+                }
+            });
+        }
+        let mut lost = vec![];
+        for round in 0..clients / at_once {
+            let handles: Vec<_> = (0..at_once)
+                .map(|i| {
+                    let endpoint = endpoint.clone();
+                    s.spawn(move || {
+                        let run = format!("race-{round}-{i}");
+                        let client = connect(&endpoint);
+                        let samples = client
+                            .declare_subscriber(keys::stiffness(&run))
+                            .wait()
+                            .unwrap();
+                        for seq in 0..steps {
+                            assert_eq!(step(&client, &run, seq).seq, seq);
+                        }
+                        let got = stiffness_seqs(&samples, steps as usize, Duration::from_secs(2));
+                        drop(samples);
+                        client.close().wait().unwrap();
+                        (run, got)
+                    })
+                })
+                .collect();
+            for h in handles {
+                let (run, got) = h.join().unwrap();
+                if got != (0..steps).collect::<Vec<_>>() {
+                    lost.push((run, got));
+                }
+            }
+        }
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        lost
+    });
+    assert!(
+        lost.is_empty(),
+        "{} of {clients} clients did not get steps 0..{steps} in order: {lost:?}",
+        lost.len()
+    );
 }

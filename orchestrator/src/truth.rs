@@ -5,7 +5,10 @@
 //! is declared.
 //!
 //! As with the controller's publications, a step's sample is built only while a subscriber
-//! matches the key: a matching listener keeps a flag, so the check is an atomic load per step.
+//! matches the key: a matching listener keeps a flag, so the check is an atomic load per step
+//! while someone listens. While the flag is down the routing tables are asked, since Zenoh calls
+//! the listener from a task of its own, later than it routes (controller-svc's
+//! `service/publish.rs`): a subscriber declared before a step gets that step's sample.
 
 use anyhow::{anyhow, Result};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -54,7 +57,13 @@ impl TruthPublisher {
     /// Publishes the state of `request`, filled from the FMU's outputs and not yet sensed, if a
     /// subscriber listens. A failure is logged once (a warning) and never stops the run.
     pub fn publish(&self, request: &StepRequest) {
-        if !self.matching.load(Ordering::Relaxed) {
+        let listened = self.matching.load(Ordering::Relaxed)
+            || self
+                .publisher
+                .matching_status()
+                .wait()
+                .map_or(true, |s| s.matching());
+        if !listened {
             return;
         }
         let sample = TruthSample {

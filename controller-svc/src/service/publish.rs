@@ -2,13 +2,21 @@
 //! every solve, on a thread of their own, in order, so that the reply loop goes back to the next
 //! request at once. They use the encoding of the request they belong to.
 //!
-//! While no subscriber anywhere matches any of the three keys of the served scope, a step's
-//! publications are not built: Zenoh would route them nowhere, and waking the publishing thread
-//! for them slowed every lockstep round trip on 2 cores (`orchestrator bench`, p50 against raw
-//! Zenoh: 1.16-1.23x with them, 1.11-1.16x without, over ten runs each). A matching listener per
-//! key keeps a flag, so the check is an atomic load per step; Zenoh calls it shortly after a
-//! subscriber comes or goes, and from then on every step publishes, in order
-//! (tests/lifecycle.rs).
+//! While no subscriber anywhere matches any of the keys of the served scope, a step's publications
+//! are not built: Zenoh would route them nowhere, and waking the publishing thread for them slowed
+//! every lockstep round trip on 2 cores (`orchestrator bench`, p50 against raw Zenoh: 1.16-1.23x
+//! with them, 1.11-1.16x without, over ten runs each).
+//!
+//! A matching listener per key keeps a flag, so while someone listens the check is an atomic load
+//! per step. The flag alone would lose samples: Zenoh 1.10 puts a remote subscriber into its
+//! routing tables on the receive thread, in the order of the link's messages, but calls the
+//! matching listener from a task it spawns (`Session::update_matching_status`), so a step request
+//! that follows the subscriber's declaration on the same link can be served before the flag is
+//! set. On a loaded machine that happened to 8 of 30 clients that subscribed, then sent step 0.
+//! So while every flag is down the step asks the routing tables themselves
+//! (`Publisher::matching_status`), which already hold every declaration that arrived before the
+//! request: a subscriber declared before a step gets that step's sample, and every later one, in
+//! order (tests/lifecycle.rs repeats the race 200 times under CPU load).
 
 use super::registry::Served;
 use anyhow::{anyhow, Result};
@@ -29,10 +37,10 @@ pub(crate) struct Publisher {
     watches: Vec<Watch>,
 }
 
-/// A publisher declared only for its matching listener, and the flag that listener keeps.
+/// A publisher declared only for its matching status, and the flag its matching listener keeps.
 struct Watch {
     matching: Arc<AtomicBool>,
-    _publisher: zenoh::pubsub::Publisher<'static>,
+    publisher: zenoh::pubsub::Publisher<'static>,
 }
 
 impl Watch {
@@ -48,8 +56,16 @@ impl Watch {
             .wait()?;
         Ok(Self {
             matching,
-            _publisher: publisher,
+            publisher,
         })
+    }
+
+    /// Whether a subscriber matches, from the routing tables as they are now (true if unknown).
+    fn matching_now(&self) -> bool {
+        self.publisher
+            .matching_status()
+            .wait()
+            .map_or(true, |s| s.matching())
     }
 }
 
@@ -85,13 +101,16 @@ impl Publisher {
         }
     }
 
-    /// Whether a subscriber matches one of the publications' keys (true if unknown).
+    /// Whether a subscriber matches one of the publications' keys (true if unknown): the
+    /// listeners' flags, and while they are all down, the routing tables, which may know of a
+    /// subscriber the listeners have not been told of yet.
     fn watched(&self) -> bool {
         self.watches.is_empty()
             || self
                 .watches
                 .iter()
                 .any(|w| w.matching.load(Ordering::Relaxed))
+            || self.watches.iter().any(Watch::matching_now)
     }
 
     /// Hands the step's publications to the thread, if anyone listens.
