@@ -255,26 +255,35 @@ fn stiffness_seqs(
 
 #[test]
 fn publications_start_with_the_first_step_after_a_subscriber_and_then_come_every_step_in_order() {
-    // Without a subscriber the service skips building its publications (nobody would get them);
-    // from the first step after a subscriber's declaration, every step publishes, in order.
+    // Without a subscriber the service publishes nothing (nobody would get it); from the first
+    // step after a subscriber's declaration, every step publishes, in order. Steps served up to
+    // 5 ms before the declaration may come first (service/publish.rs); wait that out.
     let (_svc, session) = start(&["--policy", "fixed"]);
     for seq in 0..5 {
+        assert_eq!(step(&session, "pub", seq).seq, seq);
+    }
+    std::thread::sleep(Duration::from_millis(50));
+    for seq in 5..10 {
         assert_eq!(step(&session, "pub", seq).seq, seq);
     }
     let samples = session
         .declare_subscriber(keys::stiffness("pub"))
         .wait()
         .unwrap();
-    for seq in 5..25 {
+    for seq in 10..30 {
         step(&session, "pub", seq);
-        let sample = samples.recv_timeout(Duration::from_secs(2)).unwrap();
-        let s: StiffnessSample = codec::decode(
-            &sample.expect("a sample every step").payload().to_bytes(),
-            Encoding::Bincode,
-        )
-        .unwrap();
-        assert_eq!((s.seq, s.run.as_str()), (seq, "pub"));
     }
+    let seqs = stiffness_seqs(&samples, 30, Duration::from_secs(1));
+    let first = *seqs.first().expect("no sample");
+    assert!(
+        (5..=10).contains(&first),
+        "{seqs:?}: none of the steps before the pause"
+    );
+    assert_eq!(
+        seqs,
+        (first..30).collect::<Vec<_>>(),
+        "every step's sample once, in order"
+    );
 }
 
 #[test]
