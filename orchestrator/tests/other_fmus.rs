@@ -188,6 +188,17 @@ fn fmu_exists_or_build_note() {
     );
 }
 
+/// `orchestrator run SCENARIO --controller none --no-plots --out OUT`, finished.
+fn run_none(scenario: &Path, out: &Path) -> std::process::Output {
+    orchestrator()
+        .arg("run")
+        .arg(scenario)
+        .args(["--controller", "none", "--no-plots", "--out"])
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
 /// Runs `identifier`'s scenario with `--controller none`; returns its header and rows.
 fn run_alone(identifier: &str) -> (Scenario, Vec<String>, Vec<Vec<f64>>) {
     let path = scenario(identifier);
@@ -195,13 +206,7 @@ fn run_alone(identifier: &str) -> (Scenario, Vec<String>, Vec<Vec<f64>>) {
         "vsj-other-fmus-{identifier}-{}",
         std::process::id()
     ));
-    let o = orchestrator()
-        .arg("run")
-        .arg(&path)
-        .args(["--controller", "none", "--no-plots", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = run_none(&path, &out);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let (header, rows) =
         orchestrator::record::Trajectory::read_csv_columns(&out.join("trajectory.csv")).unwrap();
@@ -466,13 +471,7 @@ fn run_until_the_fmu_ends(
     ));
     std::fs::write(&path, text).unwrap();
     let out = dir.join("out");
-    let o = orchestrator()
-        .arg("run")
-        .arg(&path)
-        .args(["--controller", "none", "--no-plots", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = run_none(&path, &out);
     std::fs::remove_file(&path).unwrap();
     let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
     assert!(o.status.success(), "an FMU's end is a success: {stderr}");
