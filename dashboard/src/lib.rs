@@ -54,6 +54,28 @@ pub struct Options {
 /// port, as `orchestrator monitor` does.
 pub const DEFAULT_CONNECT: &str = "tcp/127.0.0.1:7447";
 
+/// Where a dashboard that is only told to connect to loopback endpoints also listens, so that the
+/// peers it meets there can connect to it (docs/dashboard.md, "Which topologies carry the
+/// announcements").
+pub const GOSSIP_LISTEN: &str = "tcp/127.0.0.1:0";
+
+/// Whether a Zenoh endpoint (`proto/host:port`, maybe with `#...` options) names a loopback host.
+fn is_loopback_endpoint(endpoint: &str) -> bool {
+    let address = endpoint.split('#').next().unwrap_or("");
+    let Some((_, host_port)) = address.split_once('/') else {
+        return false;
+    };
+    let host = host_port
+        .rsplit_once(':')
+        .map_or(host_port, |(host, _)| host)
+        .trim_start_matches('[')
+        .trim_end_matches(']');
+    host == "localhost"
+        || host
+            .parse::<std::net::IpAddr>()
+            .is_ok_and(|ip| ip.is_loopback())
+}
+
 fn endpoints(config: &zenoh::Config, key: &str) -> Vec<String> {
     config
         .get_json(key)
@@ -89,6 +111,15 @@ pub fn serve(options: Options) -> Result<()> {
     let mut zenoh = options.zenoh.clone();
     if zenoh.listen.is_empty() && zenoh.connect.is_empty() {
         zenoh.connect = vec![DEFAULT_CONNECT.to_string()];
+    }
+    if zenoh.zenoh_config.is_none()
+        && zenoh.listen.is_empty()
+        && zenoh.connect.iter().all(|e| is_loopback_endpoint(e))
+    {
+        // Zenoh peers do not relay for peers: an orchestrator that connects to the same controller
+        // reaches this dashboard only over a link of its own. Listening on a free loopback port
+        // makes one: the controller's gossip tells the orchestrator where, and it connects.
+        zenoh.listen = vec![GOSSIP_LISTEN.to_string()];
     }
     let config = zenoh.config()?;
     let mode = config
@@ -191,4 +222,30 @@ async fn stopped(stdin: bool) {
         _ = eof => {}
     }
     eprintln!("vsj-dashboard: stopping");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::is_loopback_endpoint;
+
+    #[test]
+    fn loopback_endpoints_are_told_from_others() {
+        for e in [
+            "tcp/127.0.0.1:7447",
+            "tcp/localhost:7447",
+            "tcp/[::1]:7447",
+            "tls/127.0.0.1:7447#iface=lo",
+            "udp/127.0.0.2:9",
+        ] {
+            assert!(is_loopback_endpoint(e), "{e}");
+        }
+        for e in [
+            "tcp/10.0.0.5:7447",
+            "tcp/[::]:7447",
+            "tcp/example.org:7447",
+            "7447",
+        ] {
+            assert!(!is_loopback_endpoint(e), "{e}");
+        }
+    }
 }

@@ -4,13 +4,16 @@
   the last sample shown for each has seq 499, every number shown equals trajectory.csv to the digits shown (the
   last sample against the row of its time, the final state against the last row), the metrics equal
   summary.json, and the canvases are not blank (pixel statistics of a screenshot);
-- killing the controller (the dashboard's only Zenoh peer) mid-run shows the "Zenoh link lost" banner, and a
+- killing the controller mid-run (and so the run, whose orchestrator is the dashboard's other peer) shows the "Zenoh link lost" banner, and a
   controller back on the same port clears it and the next run shows; killing the dashboard's server shows the
   "server lost" banner, and a server back on the same port clears it;
 - a run with [sensing] on shows the deflections true (the orchestrator's vsj/RUN/truth), measured (telemetry) and
   estimated (vsj/RUN/estimate), and the estimator's panel: every value the page holds equals trajectory.csv (true)
   or what a Zenoh session of this test heard from the controller itself (measured, estimated, the guard); in the
   paper's scenario (ideal sensing) the page says that the true series is absent;
+- the README's topology "watch the runs of a controller that listens there" (controller-svc --listen E,
+  vsj-dashboard --connect E, orchestrator run --controller external --connect E) shows the orchestrator's
+  announcements: the case under its name, finished, its metrics equal to summary.json, its final state and geometry;
 - the sample latency (Zenoh publish to DOM update) and the frame rate are measured (dashboard_measure.py) and
   written, never asserted.
 
@@ -396,7 +399,8 @@ def test_lost_links_show_a_banner_and_the_page_recovers(browser, tmp_path):
                     "--out", str(tmp_path / "live")], "orchestrator")
         browser.wait_for("(() => { const td = document.querySelector('#readout td[data-field=\"seq\"]'); "
                          "return td && Number(td.textContent) > 100; })()", 60, "the run shows live")
-        # Kill the Zenoh side mid-run: the controller is the dashboard's only peer.
+        # Kill the Zenoh side mid-run: the controller, and with it the run (the orchestrator, which the controller's
+        # gossip connected to the dashboard, stops when its controller dies), leaving the dashboard no peer.
         before = shown_seq(browser)
         controller.p.kill()
         controller.p.wait(5)
@@ -429,6 +433,47 @@ def test_lost_links_show_a_banner_and_the_page_recovers(browser, tmp_path):
     finally:
         if run is not None:
             run.stop()
+        dash.stop()
+        controller.stop()
+
+
+def test_a_dashboard_watching_a_controller_gets_the_orchestrators_announcements(browser, tmp_path):
+    # The README's "watch the runs of a controller that listens there": three processes on one endpoint. The
+    # dashboard and the orchestrator are both Zenoh peers of the controller, which does not relay between them; the
+    # dashboard listens on a free loopback port too, and the controller's gossip brings the orchestrator to it.
+    ctrl_port, run = free_port(), "browser-topology"
+    controller = Proc([binary("controller-svc"), "--listen", endpoint(ctrl_port)], "controller-svc")
+    dash, url = dashboard("--connect", endpoint(ctrl_port))
+    try:
+        browser.navigate(f"{url}#run={run}")
+        browser.wait_for("document.getElementById('pill-zenoh').textContent.includes('link')", 20, "zenoh connected")
+        out = tmp_path / "out"
+        done = subprocess.run([binary("orchestrator"), "run", str(SCENARIO), "--controller", "external", "--connect",
+                               endpoint(ctrl_port), "--run", run, "--no-plots", "--out", str(out)], cwd=ROOT,
+                              stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=180)
+        assert done.returncode == 0, done.stderr
+        summary = json.loads((out / "summary.json").read_text())
+        (case,) = summary["cases"]
+        # announced: the case under its name, finished, with its metrics (none of which a step message carries)
+        browser.wait_for(
+            "(() => { const td = document.querySelector('#readout td[data-field=\"seq\"]'); "
+            "const p = document.querySelector('#readout td[data-field=\"phase\"]'); "
+            f"return td && td.textContent === '499' && td.dataset.case === '{case}' && p.textContent === 'finished' "
+            f"&& document.querySelectorAll('#metrics td[data-case=\"{case}\"]').length > 0; }})()",
+            30, f"the case shown as {case}, finished, with its metrics")
+        shown = browser.evaluate(f"Object.fromEntries([...document.querySelectorAll('#metrics td[data-case=\"{case}\"]')]"
+                                 ".map(td => [td.dataset.metric, td.textContent]))")
+        assert shown, "no metrics shown"
+        for metric, text in shown.items():
+            assert digits_agree(text, summary["cases"][case][metric]), f"{metric}: {text} vs summary.json"
+        header, rows = read_csv(out / "trajectory.csv")
+        final = cells(browser, "final", "final")[case]
+        for field, text in final.items():
+            assert digits_agree(text, rows[-1][header.index(field)]), f"final {field}: page {text}"
+        # the announced geometry is the plant's: the drawing's tip is its end effector
+        assert float(browser.evaluate("document.getElementById('arm-caption').dataset.tipError")) < 1e-9
+        assert browser.evaluate("document.getElementById('bad').dataset.total") == "0"
+    finally:
         dash.stop()
         controller.stop()
 
