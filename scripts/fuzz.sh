@@ -8,13 +8,20 @@
 #   FUZZ_TARGETS="wire_json scenario" scripts/fuzz.sh 600     # some targets only
 #   FUZZ_KEEP_CORPUS=/tmp/grown scripts/fuzz.sh 900           # keep the grown corpora there
 #
-# The fuzz build has its own target dir, ${CARGO_TARGET_DIR:-target}/fuzz, so that it does not
-# invalidate the normal release build. See docs/fuzzing.md.
+# Each target explores without a sanitizer, at speed (the address sanitizer made every target 3-8x
+# slower; docs/fuzzing.md). The targets that drive the FMU's C ABI through raw pointers
+# (FUZZ_SANITIZED, default "fmu_state fmi_calls") then run every input of their grown corpus once
+# more under the address sanitizer, so that a memory error an input causes is still caught.
+#
+# The fuzz builds have target dirs of their own, ${CARGO_TARGET_DIR:-target}/fuzz (address
+# sanitizer) and .../fuzz-fast (none), so that they do not invalidate the normal release build.
+# See docs/fuzzing.md.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 SECONDS_PER_TARGET="${1:-60}"
 TARGETS="${FUZZ_TARGETS:-wire_bincode wire_json scenario fmu_state fmi_calls}"
+SANITIZED="${FUZZ_SANITIZED:-fmu_state fmi_calls}"
 CARGO_FUZZ_VERSION="0.13.1"
 # A single input that runs longer than this is reported as a hang.
 PER_INPUT_TIMEOUT_S="${FUZZ_TIMEOUT_S:-20}"
@@ -31,11 +38,15 @@ if ! cargo fuzz --version 2>/dev/null | grep -q "$CARGO_FUZZ_VERSION"; then
     cargo install cargo-fuzz --version "$CARGO_FUZZ_VERSION" --locked
 fi
 
+FAST_TARGET_DIR="$FUZZ_TARGET_DIR-fast"
+mkdir -p "$FAST_TARGET_DIR"
 build_start=$(date +%s)
+cargo fuzz build --fuzz-dir fuzz --target-dir "$FAST_TARGET_DIR" --codegen-units 16 -s none
 cargo fuzz build --fuzz-dir fuzz --target-dir "$FUZZ_TARGET_DIR" --codegen-units 16
 echo "fuzz: build took $(( $(date +%s) - build_start )) s"
 host="$(rustc -vV | sed -n 's/^host: //p')"
-bin_dir="$FUZZ_TARGET_DIR/$host/release"
+bin_dir="$FAST_TARGET_DIR/$host/release"
+asan_dir="$FUZZ_TARGET_DIR/$host/release"
 
 work="$(mktemp -d "${TMPDIR:-/tmp}/vsj-fuzz.XXXXXX")"
 trap 'rm -rf "$work"' EXIT
@@ -67,10 +78,20 @@ for target in $TARGETS; do
     new_units="$(final_stat new_units_added)"
     features="$(grep -oE ' ft: [0-9]+' "$log" | tail -1 | grep -oE '[0-9]+' || true)"
     coverage="$(grep -oE ' cov: [0-9]+' "$log" | tail -1 | grep -oE '[0-9]+' || true)"
+    replay=""
+    if [ "$status" -eq 0 ] && [[ " $SANITIZED " == *" $target "* ]]; then
+        # every input of the grown corpus once, under the address sanitizer
+        inputs=$(find "$corpus" -type f | wc -l)
+        "$asan_dir/$target" "$corpus" -runs=0 -timeout="$PER_INPUT_TIMEOUT_S" -rss_limit_mb=2048 \
+            -artifact_prefix="$artifacts/" >"$log.asan" 2>&1 || status=$?
+        replay="  asan replay of $inputs inputs: $([ "$status" -eq 0 ] && echo ok || echo FAILED)"
+        if [ "$status" -ne 0 ]; then cat "$log.asan" >>"$log"; fi
+    fi
     crashes=$(find "$artifacts" -type f | wc -l)
     line=$(printf '%-13s %6s s  execs %10s  execs/s %6s  cov %5s  features %6s  new %5s  crashes %s' \
         "$target" "$elapsed" "${execs:-?}" "${per_s:-?}" "${coverage:-?}" "${features:-?}" \
         "${new_units:-?}" "$crashes")
+    line="$line$replay"
     summary+=("$line")
     echo "$line"
     if [ "$status" -ne 0 ] || [ "$crashes" -ne 0 ]; then

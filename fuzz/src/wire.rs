@@ -26,10 +26,20 @@ const CODES: [&str; 7] = [
     "internal",
 ];
 
+std::thread_local! {
+    /// Whether the current payload's first error has had its ErrorReply round trip.
+    static REPLY_CHECKED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
 fn check_error(e: &WireError) {
     assert!(CODES.contains(&e.code.as_str()), "{e:?}");
     assert!(!e.message.is_empty(), "an error without a message: {e:?}");
-    // The ErrorReply the controller would send encodes in both encodings.
+    // The ErrorReply the controller would send encodes in both encodings: checked on the first
+    // error of each payload (the twelve decodes of one payload mostly fail alike, and four codec
+    // calls per error were half of this target's time).
+    if REPLY_CHECKED.with(|c| c.replace(true)) {
+        return;
+    }
     let reply = e.reply(3);
     assert_eq!(reply.version, VERSION);
     for encoding in [Encoding::Bincode, Encoding::Json] {
@@ -175,6 +185,7 @@ fn check_json_defaults(payload: &[u8], reply: &StepReply, current_theta_r: &[f64
 
 /// Every check, on one payload in one encoding.
 pub fn check_payload(payload: &[u8], encoding: Encoding) {
+    REPLY_CHECKED.with(|c| c.set(false));
     round_trip::<StepRequest>(payload, encoding);
     round_trip::<StepReply>(payload, encoding);
     round_trip::<ErrorReply>(payload, encoding);

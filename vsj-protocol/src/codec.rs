@@ -96,14 +96,40 @@ impl WireError {
     }
 }
 
+/// The wire's bincode configuration, with a limit of `N` bytes on what a message may claim.
+const fn bincode_config<const N: usize>() -> bincode::config::Configuration<
+    bincode::config::LittleEndian,
+    bincode::config::Fixint,
+    bincode::config::Limit<N>,
+> {
+    bincode::config::standard()
+        .with_fixed_int_encoding()
+        .with_little_endian()
+        .with_limit::<N>()
+}
+
 const BINCODE: bincode::config::Configuration<
     bincode::config::LittleEndian,
     bincode::config::Fixint,
     bincode::config::Limit<MAX_PAYLOAD>,
-> = bincode::config::standard()
-    .with_fixed_int_encoding()
-    .with_little_endian()
-    .with_limit::<MAX_PAYLOAD>();
+> = bincode_config::<MAX_PAYLOAD>();
+
+/// Decodes a bincode payload (at most [`MAX_PAYLOAD`] bytes). No field can claim more bytes than
+/// the payload holds, so the limit is the smallest of a few sizes at or above the payload's: a
+/// length prefix beyond it is refused before bincode allocates that much. With the limit at
+/// [`MAX_PAYLOAD`], a 30-byte payload whose run id claimed a megabyte had bincode allocate and
+/// zero a megabyte first (most of the `wire_bincode` fuzzer's time, docs/fuzzing.md).
+fn decode_bincode<T: DeserializeOwned>(
+    payload: &[u8],
+) -> Result<(T, usize), bincode::error::DecodeError> {
+    use bincode::serde::decode_from_slice as from;
+    match payload.len() {
+        0..=256 => from(payload, bincode_config::<256>()),
+        257..=4096 => from(payload, bincode_config::<4096>()),
+        4097..=65536 => from(payload, bincode_config::<65536>()),
+        _ => from(payload, BINCODE),
+    }
+}
 
 /// Checks every floating-point field.
 pub trait Finite {
@@ -300,7 +326,7 @@ pub fn decode<T: DeserializeOwned + Finite>(
                     format!("payload of {} bytes exceeds {MAX_PAYLOAD}", payload.len()),
                 ));
             }
-            let (m, used) = bincode::serde::decode_from_slice(payload, BINCODE)
+            let (m, used) = decode_bincode(payload)
                 .map_err(|e| WireError::new(ErrorCode::Decode, format!("invalid bincode: {e}")))?;
             if used != payload.len() {
                 return Err(WireError::new(

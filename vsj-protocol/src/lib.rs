@@ -17,6 +17,7 @@
 
 #![deny(missing_docs)]
 
+mod bounded;
 pub mod codec;
 pub mod keys;
 pub mod messages;

@@ -47,16 +47,22 @@ pub struct StepReply {
     /// the request's seq
     pub seq: u64,
     /// main-motor torque per joint, N m
+    #[serde(deserialize_with = "crate::bounded::field")]
     pub tau_d: Vec<f64>,
     /// main-motor brake per joint
+    #[serde(deserialize_with = "crate::bounded::field")]
     pub brake: Vec<bool>,
     /// adjustment-motor torque per joint, N m
+    #[serde(deserialize_with = "crate::bounded::field")]
     pub tau_r: Vec<f64>,
     /// stiffness command per joint (direct mode), N m/rad
+    #[serde(deserialize_with = "crate::bounded::field")]
     pub k_cmd: Vec<f64>,
     /// the stiffness the controller wants, per joint, N m/rad
+    #[serde(deserialize_with = "crate::bounded::field")]
     pub k_desired: Vec<f64>,
     /// the adjustment-motor angle of `k_desired`, rad
+    #[serde(deserialize_with = "crate::bounded::field")]
     pub theta_r_desired: Vec<f64>,
     /// the optimiser's statistics, when it ran this step
     pub stats: Option<OptimizerStats>,
@@ -74,8 +80,10 @@ pub struct StiffnessSample {
     /// the step's time, s
     pub t: f64,
     /// the measured stiffness per joint, N m/rad
+    #[serde(deserialize_with = "crate::bounded::field")]
     pub k_actual: Vec<f64>,
     /// the desired stiffness per joint, N m/rad
+    #[serde(deserialize_with = "crate::bounded::field")]
     pub k_desired: Vec<f64>,
 }
 
@@ -117,24 +125,32 @@ pub struct EstimateSample {
     /// came), or `"fallback"` (the raw measurement after the filter diverged)
     pub source: String,
     /// joint angles, rad
+    #[serde(deserialize_with = "crate::bounded::field")]
     pub q: Vec<f64>,
     /// joint rates, rad/s
+    #[serde(deserialize_with = "crate::bounded::field")]
     pub qd: Vec<f64>,
     /// spring deflections, rad
+    #[serde(deserialize_with = "crate::bounded::field")]
     pub deflection: Vec<f64>,
     /// base angular rate, rad/s
     pub base_omega: f64,
     /// the variances of the four above (0 for a raw measurement), rad^2, (rad/s)^2, rad^2
+    #[serde(deserialize_with = "crate::bounded::field")]
     pub var_q: Vec<f64>,
     /// see `var_q`
+    #[serde(deserialize_with = "crate::bounded::field")]
     pub var_qd: Vec<f64>,
     /// see `var_q`
+    #[serde(deserialize_with = "crate::bounded::field")]
     pub var_deflection: Vec<f64>,
     /// (rad/s)^2
     pub var_base_omega: f64,
     /// the link encoders' calibration offsets as estimated, rad (0 without a filter)
+    #[serde(deserialize_with = "crate::bounded::field")]
     pub offset_q: Vec<f64>,
     /// their variances, rad^2
+    #[serde(deserialize_with = "crate::bounded::field")]
     pub var_offset_q: Vec<f64>,
     /// the gyro's bias as estimated, rad/s
     pub gyro_bias: f64,
@@ -143,6 +159,7 @@ pub struct EstimateSample {
     /// the contact flag the policy was given
     pub contact: bool,
     /// the tip force the momentum observer estimates, N, (x, y); empty without one
+    #[serde(deserialize_with = "crate::bounded::field")]
     pub tip_force: Vec<f64>,
     /// the arm's oscillation energy on the policy's state, J
     pub energy: f64,
@@ -211,8 +228,10 @@ pub struct Geometry {
     /// joint 1's offset along the base x axis (`base.l0`)
     pub base_l0: f64,
     /// joint -> COM of each link (`link[i].a`)
+    #[serde(deserialize_with = "crate::bounded::field")]
     pub link_a: Vec<f64>,
     /// COM -> next joint (or tip) of each link (`link[i].b`)
+    #[serde(deserialize_with = "crate::bounded::field")]
     pub link_b: Vec<f64>,
     /// the lower stiffness stop (`vsj.k_min`), N m/rad, when the FMU has it
     pub k_min: Option<f64>,

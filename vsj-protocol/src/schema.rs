@@ -82,6 +82,7 @@ macro_rules! plant_state {
         pub struct PlantState {
             $(
                 #[doc = concat!($doc, ", ", $unit, " (FMU output `", $fmu, "`)")]
+                #[serde(deserialize_with = "crate::bounded::field")]
                 pub $name: plant_state!(@type $shape),
             )*
         }
