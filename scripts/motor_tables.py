@@ -3,6 +3,7 @@
 
     python3 scripts/motor_tables.py compare results/paper-motor-policies/summary.json
     python3 scripts/motor_tables.py benchmark results/benchmark-held-out-motor/benchmark.csv
+    python3 scripts/motor_tables.py tails results/benchmark-held-out-motor/benchmark.json
 
 `compare`: each policy's metrics on the one scenario, as ratios to fixed, to softest and to
 motor-bang-bang (the `cases` of `orchestrator compare`'s summary.json).
@@ -11,6 +12,10 @@ motor-bang-bang (the `cases` of `orchestrator compare`'s summary.json).
 fixed, to softest and to motor-bang-bang (each ratio taken within one scenario, as benchmark.json
 does for fixed), and the share of scenarios where the policy's metric is below the reference's.
 Failed runs (a non-empty `error`) are left out, and so is a scenario where a reference failed.
+
+`tails`: per policy and metric, the median ratio to fixed with its 95 % interval, q90, the worst
+scenario and the share of scenarios worse than fixed, as `orchestrator benchmark` computed them
+(benchmark.json's `ratio_to_fixed` and `tails`).
 
 Standard library only; prints Markdown.
 """
@@ -99,7 +104,26 @@ def benchmark(path):
     print(table(wins))
 
 
+def tails(path):
+    with open(path) as f:
+        policies = json.load(f)["policies"]
+    shown = [m for m in METRICS[:2]]
+    out = ["| policy | " + " | ".join(f"`{m}` / fixed: median [95 %]; q90; worst; worse than fixed" for m in shown) + " |"]
+    out.append("|---" * (len(shown) + 1) + "|")
+    for policy, p in policies.items():
+        if policy == "fixed":
+            continue
+        cells = []
+        for m in shown:
+            r, t = p["ratio_to_fixed"][m], p["tails"][m]
+            cells.append(f"{r['median']:.3f} [{r['lo']:.3f}, {r['hi']:.3f}]; {t['q90']:.3f}; "
+                         f"{t['worst']:.3f}; {100 * t['share_worse']:.1f} %")
+        out.append(f"| `{policy}` | " + " | ".join(cells) + " |")
+    print("\n".join(out))
+
+
 if __name__ == "__main__":
-    if len(sys.argv) != 3 or sys.argv[1] not in ("compare", "benchmark"):
+    commands = {"compare": compare, "benchmark": benchmark, "tails": tails}
+    if len(sys.argv) != 3 or sys.argv[1] not in commands:
         sys.exit(__doc__)
-    (compare if sys.argv[1] == "compare" else benchmark)(sys.argv[2])
+    commands[sys.argv[1]](sys.argv[2])

@@ -5,10 +5,12 @@
 //! is declared.
 //!
 //! As with the controller's publications, a step's sample is built only while a subscriber
-//! matches the key: a matching listener keeps a flag, so the check is an atomic load per step
-//! while someone listens. While the flag is down the routing tables are asked, since Zenoh calls
-//! the listener from a task of its own, later than it routes (controller-svc's
-//! `service/publish.rs`): a subscriber declared before a step gets that step's sample.
+//! matches the key: a matching listener keeps a flag, so the check is an atomic load per step.
+//! The routing tables are not asked at each step, as the controller's batches do
+//! (controller-svc's `service/publish.rs`): a question costs about 10 us, which every benchmark
+//! run with sensing on would pay at each step. Zenoh calls the listener from a task of its own,
+//! so a viewer that subscribes mid-run gets the truth from a few milliseconds after its
+//! declaration; a viewer that subscribed before the case was declared gets every step.
 
 use anyhow::{anyhow, Result};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -57,13 +59,7 @@ impl TruthPublisher {
     /// Publishes the state of `request`, filled from the FMU's outputs and not yet sensed, if a
     /// subscriber listens. A failure is logged once (a warning) and never stops the run.
     pub fn publish(&self, request: &StepRequest) {
-        let listened = self.matching.load(Ordering::Relaxed)
-            || self
-                .publisher
-                .matching_status()
-                .wait()
-                .map_or(true, |s| s.matching());
-        if !listened {
+        if !self.matching.load(Ordering::Relaxed) {
             return;
         }
         let sample = TruthSample {

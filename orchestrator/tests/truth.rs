@@ -113,23 +113,7 @@ fn run_and_listen(dir: &Path, run: &str, extra: &str) -> (Heard, PathBuf) {
 /// trajectory.csv: its header and its rows of numbers (an empty cell, a command after the last
 /// step, is NaN).
 fn trajectory(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines();
-    let header = lines.next().unwrap().split(',').map(String::from).collect();
-    let rows = lines
-        .map(|l| {
-            l.split(',')
-                .map(|c| {
-                    if c.is_empty() {
-                        f64::NAN
-                    } else {
-                        c.parse().unwrap()
-                    }
-                })
-                .collect()
-        })
-        .collect();
-    (header, rows)
+    orchestrator::record::Trajectory::read_csv_columns(path).unwrap()
 }
 
 #[test]

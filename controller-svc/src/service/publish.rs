@@ -14,8 +14,8 @@
 //! that follows the subscriber's declaration on the same link can be served before the flag is up.
 //! On a loaded machine that happened to 26 of 200 clients that subscribed, then sent step 0
 //! (tests/lifecycle.rs). Asking the routing tables themselves (`Publisher::matching_status`) at
-//! every step costs about as much as the wake-up it would save (0.05x of raw Zenoh's round trip for
-//! one question, 0.17x for one per key).
+//! every step, once per key, cost more than the wake-ups it would save (0.17x of raw Zenoh's
+//! round trip in `orchestrator bench` at commit 6d9de85).
 //!
 //! So while the flags are down, the steps' publications queue without waking the thread. The
 //! thread takes the queue every [`DEFER_PERIOD`], or once [`DEFER_STEPS`] have queued, and asks the

@@ -294,6 +294,20 @@ fn sweep_ratios(json: &serde_json::Value, policy: PolicyKind, metric: Metric) ->
 }
 
 /// `path` relative to `dir` when it lies under it.
+/// Where a benchmark writes: `out`, or beside it `OUT-limitN` when only its first N scenarios run
+/// (`--benchmark-limit`), so that a check never mixes with the full run's records.
+fn limited_out(out: &Path, limit: Option<usize>) -> PathBuf {
+    match limit {
+        Some(n) => out.with_file_name(format!(
+            "{}-limit{n}",
+            out.file_name()
+                .and_then(|n| n.to_str())
+                .unwrap_or("benchmark")
+        )),
+        None => out.to_path_buf(),
+    }
+}
+
 fn relative_to(path: &Path, dir: Option<&Path>) -> PathBuf {
     dir.and_then(|d| path.strip_prefix(d).ok())
         .map(Path::to_path_buf)
@@ -440,16 +454,7 @@ impl template::Fill for Measured<'_> {
                     .spec
                     .benchmark(args[0])
                     .ok_or_else(|| anyhow!("no benchmark {:?} in the spec", args[0]))?;
-                let dir = match self.limited {
-                    Some(n) => b.out.with_file_name(format!(
-                        "{}-limit{n}",
-                        b.out
-                            .file_name()
-                            .and_then(|n| n.to_str())
-                            .unwrap_or("benchmark")
-                    )),
-                    None => b.out.clone(),
-                };
+                let dir = limited_out(&b.out, self.limited);
                 self.copy_figure(
                     &dir.join(args[1]),
                     &format!("bench-{}-{}", args[0], args[1]),
@@ -557,16 +562,7 @@ pub fn run(spec_path: &Path, options: &ResultsOptions) -> Result<PathBuf> {
             (Some(a), Some(c)) => Some(a.min(c)),
             (a, c) => a.or(c),
         };
-        let out = match options.benchmark_limit {
-            Some(n) => b.out.with_file_name(format!(
-                "{}-limit{n}",
-                b.out
-                    .file_name()
-                    .and_then(|n| n.to_str())
-                    .unwrap_or("benchmark")
-            )),
-            None => b.out.clone(),
-        };
+        let out = limited_out(&b.out, options.benchmark_limit);
         eprintln!("benchmark {:?} into {}", b.name, out.display());
         let outcome = crate::benchmark::run(
             &b.suite,
